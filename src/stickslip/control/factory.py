@@ -21,6 +21,8 @@ Poles are numbers, ``[re, im]`` pairs or strings such as ``"-2+0.84j"``.
 
 from __future__ import annotations
 
+import json
+from collections import OrderedDict
 from typing import Annotated, Any, Literal, Union
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Discriminator, Field, Tag, ValidationError
@@ -31,7 +33,7 @@ from stickslip.control.lqr import TrackingGains, design_lqr
 from stickslip.control.observers import augmented_observer, kalman_observer, place_observer
 from stickslip.control.tracking import ObserverTrackingController
 from stickslip.errors import StickslipInputError
-from stickslip.model.statespace import Plant
+from stickslip.model.statespace import Plant, string_key
 from stickslip.schedule import Schedule
 from stickslip.scenario import Speed, _schedule, format_validation_error
 
@@ -256,6 +258,34 @@ def build_controller(spec: dict[str, Any], plant: Plant, source: str = "scenario
     StickslipInputError
         One line naming the key and the value.
     """
+    key = _cache_key(spec, plant, source)
+    hit = _BUILT.get(key) if key is not None else None
+    if hit is not None:
+        _BUILT.move_to_end(key)
+        return hit
+    built = _build(spec, plant, source)
+    if key is not None:
+        _BUILT[key] = built
+        while len(_BUILT) > _BUILT_SIZE:
+            _BUILT.popitem(last=False)
+    return built
+
+
+#: Designed controllers, keyed on their table and the design plant: the designs (LQR, pole placement)
+#: cost about a millisecond, more than a compiled run, and controllers are immutable once built.
+_BUILT: OrderedDict = OrderedDict()
+_BUILT_SIZE = 64
+
+
+def _cache_key(spec: Any, plant: Plant, source: str) -> tuple | None:
+    try:
+        text = json.dumps(spec, sort_keys=True, default=repr)
+    except (TypeError, ValueError):
+        return None
+    return text, string_key(plant.string), plant.A.tobytes(), source
+
+
+def _build(spec: dict[str, Any], plant: Plant, source: str):
     if not isinstance(spec, dict) or spec.get("type") not in TYPES:
         value = spec.get("type") if isinstance(spec, dict) else spec
         raise StickslipInputError(f"{source}: controller.type: must be one of {', '.join(TYPES)}, got {value!r}")

@@ -142,7 +142,13 @@ class ObserverTrackingController:
         return cols
 
     def describe(self) -> dict[str, object]:
-        """Settings and gains in SI units."""
+        """Settings and gains in SI units (computed once: the controller is immutable)."""
+        cached = self.__dict__.get("_description")
+        if cached is None:
+            cached = self.__dict__["_description"] = self._describe()
+        return dict(cached)
+
+    def _describe(self) -> dict[str, object]:
         return {
             "type": "observer_tracking",
             "measurement": "omega_top_rad_s (x[0]) only",

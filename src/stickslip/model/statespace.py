@@ -9,6 +9,7 @@ State vector, in the paper's order (ERRATA item 1)::
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import control
@@ -89,8 +90,21 @@ def state_names(n: int) -> list[str]:
     return [f"omega_{i + 1}" for i in range(n)] + [f"twist_{i + 1}" for i in range(n - 1)]
 
 
+_PLANTS: OrderedDict = OrderedDict()
+_PLANTS_SIZE = 64
+
+
+def string_key(string: Drillstring) -> tuple:
+    """A hashable fingerprint of a drillstring's parameters (for caches)."""
+    return (string.J.tobytes(), string.d.tobytes(), string.c.tobytes(), string.k.tobytes(), string.labels,
+            string.name)
+
+
 def plant(string: Drillstring, local_damping: bool = True) -> Plant:
     """Build the state-space matrices (5) of a drillstring.
+
+    Plants are cached on the string's parameters and returned read-only, so
+    repeated runs of one scenario do not rebuild them.
 
     Parameters
     ----------
@@ -103,6 +117,21 @@ def plant(string: Drillstring, local_damping: bool = True) -> Plant:
     -------
     Plant
     """
+    key = (string_key(string), bool(local_damping))
+    hit = _PLANTS.get(key)
+    if hit is not None:
+        _PLANTS.move_to_end(key)
+        return hit
+    built = _build_plant(string, local_damping)
+    for arr in (built.A, built.B, built.B1, built.C, built.T1_row):
+        arr.flags.writeable = False
+    _PLANTS[key] = built
+    while len(_PLANTS) > _PLANTS_SIZE:
+        _PLANTS.popitem(last=False)
+    return built
+
+
+def _build_plant(string: Drillstring, local_damping: bool) -> Plant:
     mats = string.matrices()
     n = string.n
     J_inv = 1.0 / string.J
