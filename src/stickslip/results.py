@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -50,9 +51,10 @@ class Result:
     columns : dict of str to ndarray
         Time series named with their unit (``omega_bit_rad_s`` …), ``t_s`` first.
     states : ndarray, shape (len(t), m)
-        Plant state in the paper's order.
+        Plant state in the paper's order (the fast engine builds it on first
+        access: the columns do not need it).
     controller_states : ndarray, shape (len(t), k)
-        Internal states of the top-drive input.
+        Internal states of the top-drive input (built with ``states``).
     events : list of Event
         Exact transition times.
     phases : list of Phase
@@ -72,8 +74,23 @@ class Result:
     phases: list[Phase]
     peaks: list[tuple[float, float]] = field(default_factory=list)
     meta: dict[str, object] = field(default_factory=dict)
+    #: ``() -> (states, controller_states)``: an engine that has not built the full state arrays
+    #: passes ``states = controller_states = None`` and this; they are built on first access.
+    state_source: Callable[[], tuple[np.ndarray, np.ndarray]] | None = field(default=None, repr=False,
+                                                                             compare=False)
+
+    def __post_init__(self) -> None:
+        if self.states is None and self.state_source is not None:
+            del self.__dict__["states"], self.__dict__["controller_states"]
 
     def __getattr__(self, name: str) -> np.ndarray:
+        if name in ("states", "controller_states"):
+            source = self.__dict__.get("state_source")
+            if source is None:
+                raise AttributeError(name)
+            self.__dict__["states"], self.__dict__["controller_states"] = source()
+            self.__dict__["state_source"] = None
+            return self.__dict__[name]
         # Short names for the common columns: result.omega_bit, result.torque_top, ...
         cols = self.__dict__.get("columns", {})
         for suffix in ("_rad_s", "_Nm", "_N", "_s"):

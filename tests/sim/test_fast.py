@@ -229,3 +229,32 @@ def test_batch_metrics_match_result_metrics(open_loop, closed_loop):
     assert out.shape == (3, len(METRIC_NAMES)) and np.all(out[:, -1] == 0)
     single = simulate_fast(sc.plant(), sc.law, wobs[2], sc.top_drive(), 100.0)
     assert out[2, 0] == pytest.approx(stick_slip_metrics(single)["peak_bit_rad_s"], abs=1e-9)
+
+
+@pytest.mark.parametrize("name", ["paper-closed-loop", "pi-stiff", "soft-pi", "paper-open-loop"])
+def test_columns_without_states_match_the_full_states(name):
+    """The columns come from a few output channels; the full states are built only when asked for.
+
+    Rebuilt here from the lazily built states with the top drive's own torque() and columns()
+    and the plant's rows, they must agree with the columns returned first.
+    """
+    sc = scenario(name)
+    p, top = sc.plant(), sc.top_drive()
+    res = simulate_fast(p, sc.law, sc.wob, top, 100.0, x0=sc.initial_state())
+    assert "states" not in res.__dict__  # not built yet
+    x, xk = res.states, res.controller_states
+    assert x.shape == (res.t.size, p.m) and xk.shape == (res.t.size, top.n_states)
+    np.testing.assert_allclose(res.omega_top, x[:, 0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(res.omega_bit, x[:, p.bit], rtol=0, atol=1e-9)
+    u = np.array([top.torque(tt, xk[i], x[i]) for i, tt in enumerate(res.t)])
+    np.testing.assert_allclose(res.torque_top, u, rtol=1e-9, atol=1e-6)
+    stuck = x[:, p.bit] == 0.0
+    assert stuck.any() and not stuck.all()
+    np.testing.assert_allclose(res.torque_bit[stuck], x[stuck] @ p.T1_row, rtol=1e-9, atol=1e-6)
+    wob = sc.wob.at(res.t)
+    slip_tb = [sc.law.slip_torque(w_, wb, 1.0 if w_ >= 0 else -1.0) for w_, wb in zip(x[~stuck, p.bit], wob[~stuck])]
+    np.testing.assert_allclose(res.torque_bit[~stuck], slip_tb, rtol=1e-9, atol=1e-6)
+    expected = top.columns(res.t, xk, x)
+    assert list(res.columns)[6:] == list(expected)
+    for key, col in expected.items():
+        np.testing.assert_allclose(res.columns[key], col, rtol=1e-9, atol=1e-9, equal_nan=True)

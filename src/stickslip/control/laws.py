@@ -267,6 +267,10 @@ class PISpeedControl:
             "pi_integral_rad": np.asarray(xk, dtype=float)[:, 0].copy(),
         }
 
+    def linear_columns(self) -> dict[str, object]:
+        """:meth:`columns` as rows over the controller state (see ``ObserverTrackingController.linear_columns``)."""
+        return {"omega_ref_rad_s": "reference", "omega_bit_est_rad_s": None, "pi_integral_rad": np.ones(1)}
+
     def linear_form(self) -> LinearForm:
         """LTI form with inputs ``[ω_r, r]`` and output ``T_r``.
 

@@ -141,6 +141,21 @@ class ObserverTrackingController:
             cols["torque_bit_est_Nm"] = xh @ self.observer.bit_torque_row
         return cols
 
+    def linear_columns(self) -> dict[str, object]:
+        """:meth:`columns` as rows over the controller state, for engines that evaluate them directly.
+
+        Name → ``"reference"`` (the reference speed), ``None`` (all NaN) or a
+        row ``c`` with column ``= xk @ c``; same names and order as :meth:`columns`.
+        """
+        nz = self.n_states - self._k
+        cols: dict[str, object] = {
+            "omega_ref_rad_s": "reference",
+            "omega_bit_est_rad_s": np.concatenate([self.observer.bit_speed_row, np.zeros(nz)]),
+        }
+        if self.observer.bit_torque_row is not None:
+            cols["torque_bit_est_Nm"] = np.concatenate([self.observer.bit_torque_row, np.zeros(nz)])
+        return cols
+
     def describe(self) -> dict[str, object]:
         """Settings and gains in SI units (computed once: the controller is immutable)."""
         cached = self.__dict__.get("_description")

@@ -80,6 +80,7 @@ Speed (2-core VM, numba cache warm, model cached): the paper's closed loop,
 from __future__ import annotations
 
 import bisect
+import functools
 import math
 import threading
 from collections import OrderedDict
@@ -140,7 +141,7 @@ def _hermite_inverse() -> np.ndarray:
 HINV = _hermite_inverse()
 
 #: Largest step by default [s] (the ladder refines it where the friction needs it).
-DEFAULT_H = 0.64
+DEFAULT_H = 1.28
 #: Finest step of the ladder [s] (about; a power-of-two fraction of ``h``).
 FINEST_STEP = 1e-4
 #: Default bound on the bit-acceleration defect of the friction polynomial [rad/s²].
@@ -151,13 +152,13 @@ KAPPA_MAX = 0.5
 MAX_EVENTS_PER_STEP = 8
 MAX_EVENTS = 100_000
 #: Largest ratio h / dt_out (interior output points per step + 1).
-MAX_INTERIOR = 64
+MAX_INTERIOR = 128
 #: Largest acceptable relative residual of the modal decomposition.
 MODAL_RESIDUAL_MAX = 1e-9
 MODAL_COND_MAX = 1e10
 #: Interior output points of long steps are evaluated by matrix products (BLAS) when these
 #: matrices fit in this many bytes, else inside the kernel.
-BIG_BYTES_MAX = 4 * 2**20
+BIG_BYTES_MAX = 8 * 2**20
 
 #: Law ids of the kernels (:func:`law_parameters`).
 LAW_IDS = {"karnopp": 0, "stribeck": 1}
@@ -1488,6 +1489,75 @@ def _post(out_eta, out_mode, rec_i, gstart, gcount, Y, ystart, WT, a, bit, m, t1
         cols[5, n] = r
 
 
+@njit(cache=True)
+def _channel_post(out_eta, out_mode, rec_i, gstart, gcount, Ysel, ystart, CWT, a, n_c, r_vals, w_vals, bp_t, grid,
+                  u_r, torque_input, cols):
+    """The output channels on the grid without the full states (see :func:`_channel_matrices`).
+
+    Modal rows the kernel wrote: channels ``= CWT[mode]ᵀ η``; interior points of recorded steps: copied
+    from the products ``Ysel`` (channel-major per step).  Fills ``out_mode`` at the interior points.
+    ``cols`` rows: ω_top, ω_b, T_r, T_b (stuck: T1; NaN while slipping), WOB, r, then the extra channels
+    (channel c >= 4 goes to row c + 2).
+    """
+    n_out = out_mode.shape[0]
+    N = out_eta.shape[1]
+    for n in range(n_out):
+        md = out_mode[n]
+        if md == 99:
+            continue
+        s = 0 if md == 0 else 1
+        for c in range(n_c):
+            acc = 0.0
+            for q in range(N):
+                acc += CWT[s, q, c] * out_eta[n, q]
+            cols[c if c < 4 else c + 2, n] = acc
+    for grp in range(gcount.shape[0]):
+        j = grp % a
+        cnt = (1 << (a - j)) - 1
+        ncol = cnt * n_c
+        for k in range(gcount[grp]):
+            n = gstart[grp] + k
+            md = rec_i[n, 0]
+            o0 = rec_i[n, 2] + 1
+            y0 = ystart[grp] + k * ncol
+            for c in range(n_c):
+                row = c if c < 4 else c + 2
+                yc = y0 + c * cnt
+                for i in range(cnt):
+                    cols[row, o0 + i] = Ysel[yc + i]
+            for i in range(cnt):
+                out_mode[o0 + i] = md
+    ib = 0
+    nb = bp_t.shape[0]
+    for n in range(n_out):
+        t = grid[n]
+        while ib < nb and bp_t[ib] <= t:
+            ib += 1
+        r = r_vals[ib]
+        if out_mode[n] == 0:
+            cols[1, n] = 0.0
+        else:
+            cols[3, n] = np.nan  # slipping: the law's torque, vectorised by the caller
+        cols[2, n] = r if torque_input else cols[2, n] + u_r * r
+        cols[4, n] = w_vals[ib]
+        cols[5, n] = r
+
+
+@njit(cache=True)
+def _compact(rec, rec_i, gstart, gcount, rec_c, rec_i_c, gstart_c):
+    """Copy the used rows of every region of the step records into contiguous arrays."""
+    o = 0
+    for grp in range(gcount.shape[0]):
+        gstart_c[grp] = o
+        for k in range(gcount[grp]):
+            n = gstart[grp] + k
+            for c in range(rec.shape[1]):
+                rec_c[o, c] = rec[n, c]
+            for c in range(rec_i.shape[1]):
+                rec_i_c[o, c] = rec_i[n, c]
+            o += 1
+
+
 # --------------------------------------------------------------------------- model preparation
 
 
@@ -1666,8 +1736,33 @@ class FastModel:
     arrays: dict = field(repr=False)
     modal_info: dict = field(default_factory=dict)
 
+    def big(self) -> np.ndarray | None:
+        """Interior-point tables ``(2, a, N + 1 + NU, (2^a − 1)·N)`` (built on first use; None if too large).
+
+        Only single runs with full output need them (batches evaluate their metrics in the kernel).
+        """
+        A = self.arrays
+        if "big" not in A:
+            big = None
+            if A["big_fits"]:
+                N, a = self.N, self.a
+                levels = _interior_matrices(A["nr"], A["im_idx"], A["W"], A["Eint"], A["Print"], A["Pdint"],
+                                            A["int_start"], a, N)
+                big = np.zeros((2, a, N + 1 + NU, ((1 << a) - 1) * N))
+                for s_ in range(2):
+                    for j in range(a):
+                        big[s_, j, :, : levels[s_][j].shape[1]] = levels[s_][j]
+            A["big"] = big
+        return A["big"]
+
     def kernel_args(self) -> tuple:
         """Model arguments of the kernels, in their order."""
+        A = self.arrays
+        if "_kernel_args" not in A:
+            A["_kernel_args"] = self._kernel_args()
+        return A["_kernel_args"]
+
+    def _kernel_args(self) -> tuple:
         A = self.arrays
         return (A["lam"], A["nr"], A["im_idx"], A["W"], A["Winv"], A["beta_r"], A["beta_d"], A["chat_w"],
                 A["chat_T"], A["chat_u"], self.u_r, A["t1row"], self.plant.bit, A["cby"],
@@ -1699,15 +1794,16 @@ def _real_form(v: np.ndarray, md: _Modal, N: int) -> np.ndarray:
     return out
 
 
-def _interior_matrices(mods, W, Eint, Print, Pdint, int_start, a, N):
+def _interior_matrices(nr_arr, im_idx, W, Eint, Print, Pdint, int_start, a, N):
     """Per mode and level j < a: (N + 1 + NU, cnt·N) maps [η0, r, g] -> physical states at the interior points."""
     big = [[None] * max(a, 0) for _ in range(2)]
     K = N + 1 + NU
-    for s, md in enumerate(mods):
-        nr = md.nr
-        cpx = md.im_idx >= 0
+    for s in range(2):
+        nr = int(nr_arr[s])
+        imi = im_idx[s, :nr]
+        cpx = imi >= 0
         ks = np.arange(nr)
-        kc, ic = ks[cpx], md.im_idx[cpx]
+        kc, ic = ks[cpx], imi[cpx]
         for j in range(a):
             cnt = (1 << (a - j)) - 1
             sl = slice(int_start[j], int_start[j] + cnt)
@@ -1740,7 +1836,7 @@ def prepare_fast(plant: Plant, top: TopDrive, dt_out: float = 0.01, h: float | N
         Output step [s].
     h : float, optional
         Largest step [s] (default :data:`DEFAULT_H`); rounded down to
-        ``dt_out · 2^a`` (at most 64 output intervals per step).
+        ``dt_out · 2^a`` (at most 128 output intervals per step).
 
     Raises
     ------
@@ -1750,6 +1846,26 @@ def prepare_fast(plant: Plant, top: TopDrive, dt_out: float = 0.01, h: float | N
     """
     if not (math.isfinite(dt_out) and dt_out > 0):
         raise fail("dt_out", "must be a finite number > 0 [s]", dt_out)
+    # the same plant and top-drive objects as a recent call (plants are read-only, controllers immutable)
+    ident = (id(plant), id(top), dt_out, h)
+    seen = _BY_IDENTITY.get(ident)
+    if seen is not None and seen[0] is plant and seen[1] is top and seen[2].schedule is _drive_schedule(top):
+        return seen[2]
+    model = _prepare(plant, top, dt_out, h)
+    _BY_IDENTITY[ident] = (plant, top, model)
+    while len(_BY_IDENTITY) > _MODEL_CACHE_SIZE:
+        _BY_IDENTITY.popitem(last=False)
+    return model
+
+
+def _drive_schedule(top: TopDrive):
+    return top.schedule if isinstance(top, TorqueSchedule) else getattr(top, "reference", None)
+
+
+_BY_IDENTITY: OrderedDict = OrderedDict()
+
+
+def _prepare(plant: Plant, top: TopDrive, dt_out: float, h: float | None) -> FastModel:
     cl = _closed_loop(plant, top)
     H0, J, a = _ladder(dt_out, h)
     key = (cl["kind"], cl["A"][0].tobytes(), cl["A"][1].tobytes(), cl["b_r"].tobytes(), cl["b_d"].tobytes(),
@@ -1809,16 +1925,10 @@ def prepare_fast(plant: Plant, top: TopDrive, dt_out: float = 0.01, h: float | N
     Pdint = np.zeros((2, max(n_int, 1), NU, N), complex)
     _build_tables(lam, beta_r, beta_d, chat_y, cby, nr, H0, J, EVAL_U, LVAL, LMON, FACT, INVFACT,
                   Rt, rhot, Wgt, Eend, Prend, Pdend, a, int_start, Eint, Print, Pdint)
-    big = None
-    if a > 0 and 2 * a * ((1 << a) - 1) * N * (N + 1 + NU) * 8 <= BIG_BYTES_MAX:
-        levels = _interior_matrices(mods, W, Eint, Print, Pdint, int_start, a, N)
-        big = np.zeros((2, a, N + 1 + NU, ((1 << a) - 1) * N))
-        for s_ in range(2):
-            for j in range(a):
-                big[s_, j, :, : levels[s_][j].shape[1]] = levels[s_][j]
-    arrays = dict(lam=lam, nr=nr, im_idx=im_idx, W=W, WT=np.ascontiguousarray(W.transpose(0, 2, 1)), Winv=Winv, beta_r=beta_r, beta_d=beta_d, chat_w=chat_w,
+    big_fits = a > 0 and 2 * a * ((1 << a) - 1) * N * (N + 1 + NU) * 8 <= BIG_BYTES_MAX
+    arrays = dict(big_fits=big_fits, lam=lam, nr=nr, im_idx=im_idx, W=W, WT=np.ascontiguousarray(W.transpose(0, 2, 1)), Winv=Winv, beta_r=beta_r, beta_d=beta_d, chat_w=chat_w,
                   chat_T=chat_T, chat_u=chat_u, t1row=t1row, cby=cby, Rt=Rt, rhot=rhot, Wgt=Wgt, Eend=Eend,
-                  Prend=Prend, Pdend=Pdend, Eint=Eint, Print=Print, Pdint=Pdint, int_start=int_start, big=big)
+                  Prend=Prend, Pdend=Pdend, Eint=Eint, Print=Print, Pdint=Pdint, int_start=int_start)
     info = {
         "eigvec_cond": [mods[0].cond, mods[1].cond],
         "modal_residual": [mods[0].residual, mods[1].residual],
@@ -1861,7 +1971,25 @@ def _value(sched: Schedule, t: float) -> float:
     return sched.values[max(bisect.bisect_right(sched.times, t) - 1, 0)]
 
 
+_SCHEDULES: OrderedDict = OrderedDict()
+
+
 def _schedule_arrays(model: FastModel, wob: Schedule, reference: Schedule, duration: float):
+    """Breakpoints, their ticks, reference and WOB values per piece, end tick (cached: schedules are frozen)."""
+    key = (id(model), id(wob), id(reference), duration)
+    hit = _SCHEDULES.get(key)
+    if hit is not None and hit[0] is model and hit[1] is wob and hit[2] is reference:
+        return hit[3]
+    out = _schedule_arrays_new(model, wob, reference, duration)
+    for arr in out[:4]:
+        arr.flags.writeable = False
+    _SCHEDULES[key] = (model, wob, reference, out)
+    while len(_SCHEDULES) > 4 * _MODEL_CACHE_SIZE:
+        _SCHEDULES.popitem(last=False)
+    return out
+
+
+def _schedule_arrays_new(model: FastModel, wob: Schedule, reference: Schedule, duration: float):
     bps = sorted({*wob.breakpoints(0.0, duration), *reference.breakpoints(0.0, duration)})
     bp_t = np.array(bps, dtype=float)
     HJ = model.finest
@@ -1916,19 +2044,40 @@ _TLS = threading.local()
 def _work(name: str, shape: tuple, dtype) -> np.ndarray:
     """A reusable per-thread work array (fresh multi-MB allocations cost page faults on every call)."""
     bufs = _TLS.__dict__.setdefault("bufs", {})
-    need = max(1, int(np.prod(shape)))
+    size = math.prod(shape)
+    need = max(1, size)
     buf = bufs.get(name)
     if buf is None or buf.size < need or buf.dtype != dtype:
         buf = np.empty(need, dtype=dtype)
         bufs[name] = buf
-    return buf[: int(np.prod(shape))].reshape(shape)
+    return buf[:size].reshape(shape)
 
 
 def _scratch(model: FastModel):
+    """The kernel's scratch tables for irregular steps (reused per thread; the kernel overwrites them)."""
     N = model.N
-    P = N_EVAL
-    return (np.zeros((2, P, 2, N), complex), np.zeros((2, P, 2)), np.zeros((2, P, 2, NU)),
-            np.zeros((2, N), complex), np.zeros((2, N), complex), np.zeros((2, NU, N), complex))
+    cache = _TLS.__dict__.setdefault("scratch", {})
+    hit = cache.get(N)
+    if hit is None:
+        P = N_EVAL
+        hit = cache[N] = (np.zeros((2, P, 2, N), complex), np.zeros((2, P, 2)), np.zeros((2, P, 2, NU)),
+                          np.zeros((2, N), complex), np.zeros((2, N), complex), np.zeros((2, NU, N), complex))
+    return hit
+
+
+@functools.lru_cache(maxsize=64)
+def _regions(a: int, n_out: int, use_rec: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Capacity and start of each (mode, level) region of the step records (read-only)."""
+    if use_rec:
+        # a level-j step covers 2^(a-j) output intervals
+        gcap = np.tile(n_out // (1 << (a - np.arange(a))) + 2, 2).astype(np.int64)
+    else:
+        gcap = np.zeros(max(2 * a, 1), dtype=np.int64)
+    gstart = np.zeros_like(gcap)
+    gstart[1:] = np.cumsum(gcap)[:-1]
+    gcap.flags.writeable = False
+    gstart.flags.writeable = False
+    return gcap, gstart
 
 
 # --------------------------------------------------------------------------- single run -> Result
@@ -1955,7 +2104,7 @@ def simulate_fast(
     plant, law, wob, top, duration, dt_out, x0
         As for :func:`~stickslip.sim.hybrid.simulate_hybrid`.
     h : float, optional
-        Largest step [s] (default 0.64 s, rounded down to ``dt_out · 2^a``).
+        Largest step [s] (default 1.28 s, rounded down to ``dt_out · 2^a``).
         The engine halves it where the friction or an event needs it.
     tol : float
         Bound on the bit-acceleration defect of the friction polynomial
@@ -1978,28 +2127,22 @@ def simulate_fast(
         raise fail("tol", "must be a finite number > 0 [rad/s^2]", tol)
     law_id, par = law_parameters(law)
     model = prepare_fast(plant, top, dt_out=dt_out, h=h)
-    grid = _output_grid(duration, dt_out)
+    grid = _grid(duration, dt_out)
     z0 = _initial(model, top, x0)
     bp_t, bp_tick, r_vals, w_vals, T_end_tick = _schedule_arrays(model, wob, model.schedule, duration)
     n_out = grid.size
     N = model.N
-    big = model.arrays["big"]
-    use_rec = big is not None
+    use_rec = model.arrays["big_fits"]
     # every row is written, directly as a modal row or through a step record.  With step records (small
     # models) the few direct rows are written into the returned state array and converted in place;
     # otherwise every row is a modal row, converted with BLAS
     small = use_rec
-    states = np.empty((n_out, N))
-    out_eta = states if small else _work("out_eta", (n_out, N), np.float64)
+    lin = _linear_columns(model, top) if small else None
+    lazy = lin is not None
+    states = None if lazy else np.empty((n_out, N))
+    out_eta = states if small and not lazy else _work("out_eta", (n_out, N), np.float64)
     out_mode = np.full(n_out, _UNWRITTEN, dtype=np.int8)
-    a = model.a
-    if use_rec:
-        # region capacity: a level-j step covers 2^(a-j) output intervals
-        gcap = np.tile(n_out // (1 << (a - np.arange(a))) + 2, 2).astype(np.int64)
-    else:
-        gcap = np.zeros(max(2 * a, 1), dtype=np.int64)
-    gstart = np.zeros_like(gcap)
-    gstart[1:] = np.cumsum(gcap)[:-1]
+    gcap, gstart = _regions(model.a, n_out, use_rec)
     gcount = np.zeros_like(gcap)
     n_rec_max = max(int(gcap.sum()), 1)
     rec = _work("rec", (n_rec_max, N + 1 + NU), np.float64)
@@ -2026,6 +2169,12 @@ def simulate_fast(
     if status != ST_OK:
         _raise_status(status, float(info_f[0]), model)
     n_ev, n_pk = int(info_i[1]), int(info_i[2])
+    events = (ev_t[:n_ev].copy(), ev_kind[:n_ev].copy(), ev_mode[:n_ev].copy(), int(info_i[7]), pk_t[:n_pk].copy(),
+              pk_w[:n_pk].copy())
+    runs = (law_id, par, grid, bp_t, r_vals, w_vals)
+    if lazy:
+        columns, source = _channels(model, top, lin, out_eta, out_mode, rec, rec_i, gstart, gcount, runs)
+        return _assemble_fast(model, grid, columns, None, events, info_i, info_f, tol, source)
     cols = np.empty((6, n_out))
     A = model.arrays
     direct_done = not small
@@ -2035,40 +2184,164 @@ def simulate_fast(
         cuts = np.concatenate([[0], np.flatnonzero(np.diff(stick)) + 1, [n_out]])
         for c0, c1 in zip(cuts[:-1], cuts[1:]):
             np.matmul(out_eta[c0:c1], A["WT"][0 if stick[c0] else 1], out=states[c0:c1])
+    _full_states(model, out_eta, out_mode, rec, rec_i, gstart, gcount, runs, states, cols, direct_done)
+    m = model.m
+    columns = dict(zip(BASE_COLUMNS, (grid, cols[0], cols[1], cols[2], cols[3], cols[4])))
+    columns.update(top.columns(grid, states[:, m:], states[:, :m]))
+    return _assemble_fast(model, grid, columns, states, events, info_i, info_f, tol, None)
+
+
+def _full_states(model, out_eta, out_mode, rec, rec_i, gstart, gcount, runs, states, cols, direct_done) -> None:
+    """All closed-loop states and the base columns on the grid (``states`` and ``cols`` filled in place)."""
+    law_id, par, grid, bp_t, r_vals, w_vals = runs
+    plant = model.plant
     Y, ystart = _interior(model, rec, gstart, gcount)
-    _post(out_eta, out_mode, rec_i, gstart, gcount, Y, ystart, A["WT"], model.a, plant.bit, model.m,
+    _post(out_eta, out_mode, rec_i, gstart, gcount, Y, ystart, model.arrays["WT"], model.a, plant.bit, model.m,
           np.asarray(plant.T1_row, float), model.u_row, model.u_r, model.kind == "torque", law_id, par, grid,
           bp_t, r_vals, w_vals, states, cols, direct_done)
-    stuck = out_mode == 0
-    if not stuck.all():
-        tb = _slip_torque(law_id, par, cols[1], cols[4], np.where(out_mode < 0, -1.0, 1.0))
-        cols[3] = np.where(stuck, cols[3], tb)
-    return _assemble_fast(model, top, grid, states, cols, ev_t[:n_ev].copy(), ev_kind[:n_ev].copy(),
-                          ev_mode[:n_ev].copy(), int(info_i[7]), pk_t[:n_pk].copy(), pk_w[:n_pk].copy(), info_i,
-                          info_f, tol)
+    _fill_slip_torque(law_id, par, out_mode, cols)
+
+
+def _linear_columns(model: FastModel, top: TopDrive):
+    """The top drive's extra columns as channel rows over ``[x, x_k]``, or None (then the full states are built).
+
+    Returns ``[(name, kind, row)]`` with kind ``"reference"``, ``"nan"`` or ``"row"`` (a length-N row).
+    """
+    if model.kind == "torque":
+        return [] if isinstance(top, TorqueSchedule) else None
+    spec = getattr(top, "linear_columns", None)
+    if spec is None or not model.arrays["big_fits"]:
+        return None
+    out = []
+    for name, value in spec().items():
+        if isinstance(value, str) and value == "reference":
+            out.append((name, "reference", None))
+        elif value is None:
+            out.append((name, "nan", None))
+        else:
+            row = np.zeros(model.N)
+            row[model.m :] = np.asarray(value, dtype=float)
+            out.append((name, "row", row))
+    return out
+
+
+def _channel_matrices(model: FastModel, extra: list[np.ndarray]):
+    """Per mode: ``CWT`` (N, n_c) maps a modal row to the channels; ``bigsel`` the interior table of the
+    channels, channel-major per step (cached on the model).
+
+    Channels: ω_top, ω_b, ``u_row · z``, ``T1_row · z``, then the extra rows; in the stick mode the bit
+    speed column is zeroed (the bit is held at exactly 0).
+    """
+    C = np.zeros((4 + len(extra), model.N))
+    C[0, 0] = 1.0
+    C[1, model.plant.bit] = 1.0
+    C[2] = model.u_row
+    C[3, : model.m] = np.asarray(model.plant.T1_row, float)
+    for i, row in enumerate(extra):
+        C[4 + i] = row
+    key = C.tobytes()
+    cache = model.arrays.setdefault("channels", {})
+    hit = cache.get(key)
+    if hit is not None:
+        return hit
+    n_c = C.shape[0]
+    W, big, a = model.arrays["W"], model.big(), model.a
+    CWT = np.zeros((2, model.N, n_c))
+    bigsel = np.zeros((2, a, big.shape[2], ((1 << a) - 1) * n_c))
+    for s_ in range(2):
+        Cs = C.copy()
+        if s_ == 0:
+            Cs[:, model.plant.bit] = 0.0
+        CWT[s_] = (Cs @ W[s_]).T
+        for j in range(a):
+            cnt = (1 << (a - j)) - 1
+            blk = big[s_, j, :, : cnt * model.N].reshape(big.shape[2], cnt, model.N) @ Cs.T  # (K, cnt, n_c)
+            bigsel[s_, j, :, : cnt * n_c] = blk.transpose(0, 2, 1).reshape(big.shape[2], n_c * cnt)
+    cache[key] = (CWT, bigsel)
+    return cache[key]
+
+
+def _channels(model, top, lin, out_eta, out_mode, rec, rec_i, gstart, gcount, runs):
+    """The columns from the output channels alone; the full states are left to a lazy source."""
+    law_id, par, grid, bp_t, r_vals, w_vals = runs
+    n_out = grid.size
+    extra = [row for _, kind, row in lin if kind == "row"]
+    CWT, bigsel = _channel_matrices(model, extra)
+    n_c = CWT.shape[2]
+    Ysel, ystart = _interior(model, rec, gstart, gcount, bigsel, n_c, name="Ysel")
+    # what the lazy source needs, copied out of the reusable work buffers before they are overwritten
+    mode0 = out_mode.copy()
+    direct = np.flatnonzero(mode0 != _UNWRITTEN)
+    rows = out_eta[direct]
+    n_used = int(gcount.sum())
+    rec_c = np.empty((n_used, rec.shape[1]))
+    rec_i_c = np.empty((n_used, rec_i.shape[1]), np.int64)
+    gcount_c = gcount.copy()
+    gstart_c = np.zeros_like(gcount_c)
+    _compact(rec, rec_i, gstart, gcount, rec_c, rec_i_c, gstart_c)
+    cols = np.empty((2 + n_c, n_out))
+    _channel_post(out_eta, out_mode, rec_i, gstart, gcount, Ysel, ystart, CWT, model.a, n_c, r_vals, w_vals, bp_t,
+                  grid, model.u_r, model.kind == "torque", cols)
+    _fill_slip_torque(law_id, par, out_mode, cols)
+    columns = dict(zip(BASE_COLUMNS, (grid, cols[0], cols[1], cols[2], cols[3], cols[4])))
+    e = 6
+    for name, kind, _ in lin:
+        if kind == "reference":
+            columns[name] = cols[5]
+        elif kind == "nan":
+            columns[name] = np.full(n_out, np.nan)
+        else:
+            columns[name] = cols[e]
+            e += 1
+
+    def source():
+        states = np.empty((n_out, model.N))
+        states[direct] = rows
+        _full_states(model, states, mode0.copy(), rec_c, rec_i_c, gstart_c, gcount_c, runs, states,
+                     np.empty((6, n_out)), False)
+        return states[:, : model.m], states[:, model.m :]
+
+    return columns, source
 
 
 _UNWRITTEN = 99
+_GRIDS: OrderedDict = OrderedDict()
+
+
+def _grid(duration: float, dt_out: float) -> np.ndarray:
+    """The output grid (as the reference engine's), cached read-only: results share it."""
+    key = (duration, dt_out)
+    grid = _GRIDS.get(key)
+    if grid is None:
+        grid = _output_grid(duration, dt_out)
+        grid.flags.writeable = False
+        _GRIDS[key] = grid
+        while len(_GRIDS) > 16:
+            _GRIDS.popitem(last=False)
+    return grid
 #: OpenBLAS runs a GEMM on one thread below m·n·k = 65536·4; the interior products are split into such
 #: pieces so that they never wait for a busy second core (other processes, batch workers).
 _GEMM_1THREAD = 65536 * 4
 
 
-def _interior(model: FastModel, rec: np.ndarray, gstart: np.ndarray, gcount: np.ndarray):
-    """States at the interior output points of the recorded steps: one product per (mode, level) region.
+def _interior(model: FastModel, rec: np.ndarray, gstart: np.ndarray, gcount: np.ndarray, big=None,
+              width: int | None = None, name: str = "Y"):
+    """States (or channels) at the interior output points of the recorded steps: one product per (mode,
+    level) region.
 
-    Returns the flat products ``Y`` and the start of each region in ``Y``.
+    ``big`` maps a record ``[η0, r, g]`` to ``width`` outputs per interior point (default: the model's
+    table of all N states).  Returns the flat products ``Y`` and the start of each region in ``Y``.
     """
-    N = model.N
+    N = model.N if width is None else width
     a = model.a
-    big = model.arrays["big"]
+    big = model.big() if big is None else big
     K = rec.shape[1]
     ncols = (((1 << (a - np.arange(2 * a) % a)) - 1) * N) if a > 0 else np.zeros(0, np.int64)
     sizes = gcount * ncols
     ystart = np.zeros(max(2 * a, 1), dtype=np.int64)
     if a > 0:
         ystart[1:] = np.cumsum(sizes)[:-1]
-    Y = _work("Y", (max(int(sizes.sum()), 1),), np.float64)
+    Y = _work(name, (max(int(sizes.sum()), 1),), np.float64)
     for grp in np.flatnonzero(gcount):
         s, j = divmod(int(grp), a)
         ncol = int(ncols[grp])
@@ -2082,23 +2355,45 @@ def _interior(model: FastModel, rec: np.ndarray, gstart: np.ndarray, gcount: np.
     return Y, ystart
 
 
-def _slip_torque(law_id: int, par: np.ndarray, omega: np.ndarray, wob: np.ndarray, direction: np.ndarray) -> np.ndarray:
-    """The law's slip torque (as ``law.slip_torque``), vectorised."""
+def _fill_slip_torque(law_id: int, par: np.ndarray, out_mode: np.ndarray, cols: np.ndarray) -> None:
+    """``cols[3]`` (T_b) at the slipping grid points: the law's slip torque (as ``law.slip_torque``), vectorised.
+
+    ``cols`` rows 1 and 4 are ω_b [rad/s] and the WOB [N]; ``out_mode`` -1/0/+1 per grid point.
+    """
+    stuck = out_mode == 0
+    if stuck.all():
+        return
     R, ms, mc = par[0], par[1], par[2]
-    a = np.abs(omega)
+    tb = np.abs(cols[1])
     if law_id == 0:
-        return (mc + (ms - mc) * np.exp(-par[3] * a / par[4])) * wob * R * direction
-    return ((mc + (ms - mc) * np.exp(-((a / par[3]) ** par[4]))) * wob * R + par[5] * a) * direction
+        tb *= -par[3] / par[4]
+        np.exp(tb, out=tb)
+        tb *= ms - mc
+        tb += mc
+        tb *= cols[4]
+        tb *= R
+    else:
+        v = tb.copy()
+        tb /= par[3]
+        np.power(tb, par[4], out=tb)
+        np.negative(tb, out=tb)
+        np.exp(tb, out=tb)
+        tb *= ms - mc
+        tb += mc
+        tb *= cols[4]
+        tb *= R
+        tb += par[5] * v
+    back = out_mode < 0
+    if back.any():
+        tb[back] *= -1.0
+    np.copyto(tb, cols[3], where=stuck)
+    cols[3] = tb
 
 
-def _assemble_fast(model, top, grid, states, cols, ev_t, ev_kind, ev_mode, mode0, pk_t, pk_w, info_i, info_f,
-                   tol) -> Result:
+def _assemble_fast(model, grid, columns, states, events, info_i, info_f, tol, source) -> Result:
+    ev_t, ev_kind, ev_mode, mode0, pk_t, pk_w = events
     m = model.m
-    x = states[:, :m]
-    xk = states[:, m:]
-    columns = dict(zip(BASE_COLUMNS, (grid, cols[0], cols[1], cols[2], cols[3], cols[4])))
-    columns.update(top.columns(grid, xk, x))
-    events = [Event(float(tt), EVENT_KINDS[int(kd)]) for tt, kd in zip(ev_t, ev_kind)]
+    evs = [Event(float(tt), EVENT_KINDS[int(kd)]) for tt, kd in zip(ev_t, ev_kind)]
     phases = []
     t0, mode = 0.0, int(mode0)
     for tt, nm in zip(ev_t, ev_mode):
@@ -2121,8 +2416,10 @@ def _assemble_fast(model, top, grid, states, cols, ev_t, ev_kind, ev_mode, mode0
         "error_bound_rad_s": float(info_f[1]),
         **model.modal_info,
     }
-    return Result(t=grid, columns=columns, states=x, controller_states=xk, events=events, phases=phases,
-                  peaks=peaks, meta=meta)
+    x = None if states is None else states[:, :m]
+    xk = None if states is None else states[:, m:]
+    return Result(t=grid, columns=columns, states=x, controller_states=xk, events=evs, phases=phases,
+                  peaks=peaks, meta=meta, state_source=source)
 
 
 # --------------------------------------------------------------------------- batch
