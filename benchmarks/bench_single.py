@@ -8,7 +8,9 @@ All three in the same process, on the same scenario, against a tight-tolerance s
 
 * ``fast``: :func:`stickslip.sim.fast.simulate_fast`, after a warm-up call (JIT compiled, the
   closed-loop model prepared and cached), best of ``--reps``; also ``fast_cold_model`` with the
-  model cache cleared before every call (diagonalisation and step tables included).
+  model cache cleared before every call (diagonalisation and step tables included), and ``api``:
+  ``stickslip.simulate(scenario, engine="fast")`` as a user calls it (the Result's columns
+  built, its full state arrays left to first access).
 * ``reference``: :func:`stickslip.sim.hybrid.simulate_hybrid` at its default tolerances.
 * ``plain_scipy``: written out below with plain numpy right-hand sides, ``solve_ivp`` (DOP853)
   events for the stick/slip switching and dense output on the grid; only the model matrices
@@ -179,10 +181,15 @@ def measure(name: str, reps: int) -> dict:
     t_fast, res_fast = best_of(lambda: simulate_fast(*args, dt_out=dt, x0=x0), reps)
 
     def cold_model():
-        fast_engine._MODEL_CACHE.clear()
+        fast_engine.clear_caches()
         return simulate_fast(*args, dt_out=dt, x0=x0)
 
     t_fast_cold, _ = best_of(cold_model, max(3, reps // 3))
+
+    # the public API (scenario -> Result), as a user calls it
+    stickslip.simulate(sc, engine="fast")
+    t_api, res_api = best_of(lambda: stickslip.simulate(sc, engine="fast"), reps)
+    err_api = float(np.max(np.abs(res_api.omega_bit - truth)))
     err_fast = float(np.max(np.abs(res_fast.omega_bit - truth)))
 
     t_ref, res_ref = best_of(lambda: simulate_hybrid(*args, dt_out=dt, x0=x0), max(3, reps // 5))
@@ -213,6 +220,8 @@ def measure(name: str, reps: int) -> dict:
             "time_s": t_fast,
             "first_call_in_process_s": t_first,
             "cold_model_time_s": t_fast_cold,
+            "api_time_s": t_api,
+            "api_max_bit_speed_error_rad_s": err_api,
             "max_bit_speed_error_rad_s": err_fast,
             "max_event_time_error_s": float(max((abs(a.t - b.t) for a, b in zip(res_fast.events, tight.events)),
                                                 default=0.0)),
@@ -230,6 +239,7 @@ def measure(name: str, reps: int) -> dict:
             "plain_comparable_over_fast": ratio(comparable, t_fast),
             "plain_matched_over_fast": ratio(matched, t_fast),
             "plain_comparable_over_fast_cold_model": ratio(comparable, t_fast_cold),
+            "plain_comparable_over_api": ratio(comparable, t_api),
             "reference_over_fast": t_ref / t_fast,
         },
     }
@@ -251,6 +261,8 @@ def main() -> None:
         "headline": {
             "scenario": head["scenario"],
             "fast_s": head["fast"]["time_s"],
+            "api_s": head["fast"]["api_time_s"],
+            "plain_over_api": head["ratios"]["plain_comparable_over_api"],
             "reference_s": head["reference"]["time_s"],
             "plain_scipy_s": head["plain_scipy_comparable"]["time_s"] if head["plain_scipy_comparable"] else None,
             "plain_over_fast": head["ratios"]["plain_comparable_over_fast"],

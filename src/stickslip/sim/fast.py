@@ -80,6 +80,7 @@ Speed (2-core VM, numba cache warm, model cached): the paper's closed loop,
 from __future__ import annotations
 
 import bisect
+import contextlib
 import functools
 import math
 import threading
@@ -1388,21 +1389,6 @@ def _batch_one(
     info[i, 4] = info_f[1]
 
 
-@njit(cache=True)
-def _batch_serial(
-    lam, nr_arr, im_idx, Wm, Winv, beta_r, beta_d, chat_w, chat_T, chat_u, u_r, t1row, bit, cby,
-    Rt, rhot, Wgt, Eend, Prend, Pdend, Eint, Print, Pdint, int_start, evalu, lval, lmon, fact, invfact, hinv, tn,
-    tchk, H0, J, a, law_ids, pars, bp_t, bp_tick, r_vals, w_vals, n_bp, T_ends, T_end_ticks, z0s, n_outs, tol,
-    kappa_max, has_ref, settle_ends, out, info,
-):
-    """Metrics of many runs sharing one model, one after the other."""
-    for i in range(pars.shape[0]):
-        _batch_one(i, lam, nr_arr, im_idx, Wm, Winv, beta_r, beta_d, chat_w, chat_T, chat_u, u_r, t1row, bit, cby,
-                   Rt, rhot, Wgt, Eend, Prend, Pdend, Eint, Print, Pdint, int_start, evalu, lval, lmon, fact,
-                   invfact, hinv, tn, tchk, H0, J, a, law_ids, pars, bp_t, bp_tick, r_vals, w_vals, n_bp, T_ends,
-                   T_end_ticks, z0s, n_outs, tol, kappa_max, has_ref, settle_ends, out, info)
-
-
 @njit(cache=True, parallel=True)
 def _batch_parallel(
     lam, nr_arr, im_idx, Wm, Winv, beta_r, beta_d, chat_w, chat_T, chat_u, u_r, t1row, bit, cby,
@@ -1856,6 +1842,13 @@ def prepare_fast(plant: Plant, top: TopDrive, dt_out: float = 0.01, h: float | N
     while len(_BY_IDENTITY) > _MODEL_CACHE_SIZE:
         _BY_IDENTITY.popitem(last=False)
     return model
+
+
+def clear_caches() -> None:
+    """Forget every prepared model (benchmarks of the cold path; memory)."""
+    _MODEL_CACHE.clear()
+    _BY_IDENTITY.clear()
+    _SCHEDULES.clear()
 
 
 def _drive_schedule(top: TopDrive):
@@ -2425,6 +2418,26 @@ def _assemble_fast(model, grid, columns, states, events, info_i, info_f, tol, so
 # --------------------------------------------------------------------------- batch
 
 
+@contextlib.contextmanager
+def threads(n: int | None):
+    """Run numba's parallel kernels on ``n`` threads inside the block (None: leave as is).
+
+    One thread is for callers that parallelise themselves (a process pool, dask workers); the
+    threaded build on one thread is faster than a serial build (1.37 vs 1.84 ms per paper run).
+    """
+    import numba
+
+    if n is None:
+        yield
+        return
+    previous = numba.get_num_threads()
+    numba.set_num_threads(max(1, min(int(n), previous)))
+    try:
+        yield
+    finally:
+        numba.set_num_threads(previous)
+
+
 def batch_metrics(
     model: FastModel,
     law_ids: np.ndarray,
@@ -2464,9 +2477,9 @@ def batch_metrics(
         Also return an (R, 5) array: events, steps, rejected steps, failure
         time, error bound [rad/s].
     parallel : bool
-        Spread the runs over all cores (numba ``prange``; its first compilation
-        takes ~15 s, cached on disk) or run them one after the other (for a
-        process pool that batches itself).
+        Spread the runs over all numba threads (``prange``; its first
+        compilation takes ~15 s, cached on disk) or use one thread (for a
+        process pool or dask worker that parallelises itself).
 
     Returns
     -------
@@ -2529,10 +2542,11 @@ def batch_metrics(
         settle[i] = bp_t[i, 0] if nb else T + 1.0
     out = np.zeros((R, len(METRIC_NAMES)))
     info = np.zeros((R, 5))
-    kernel = _batch_parallel if parallel else _batch_serial
-    kernel(*model.kernel_args(), *_CONST_ARGS, model.h, model.J, model.a,
-           law_ids, law_params, bp_t, bp_tick, r_v, w_v, n_bp, durations, T_ticks, np.ascontiguousarray(z0s),
-           n_outs, float(tol), KAPPA_MAX, model.kind == "linear", settle, out, info)
+    with threads(None if parallel else 1):
+        _batch_parallel(*model.kernel_args(), *_CONST_ARGS, model.h, model.J, model.a,
+                        law_ids, law_params, bp_t, bp_tick, r_v, w_v, n_bp, durations, T_ticks,
+                        np.ascontiguousarray(z0s), n_outs, float(tol), KAPPA_MAX, model.kind == "linear", settle,
+                        out, info)
     return (out, info) if return_info else out
 
 
