@@ -23,23 +23,18 @@ All three in the same process, on the same scenario, against a tight-tolerance s
 from __future__ import annotations
 
 import argparse
-import json
-import math
-import os
-import platform
 import time
-from pathlib import Path
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
 import stickslip
+from common import ROOT, best_of, host, write_result
 import stickslip.sim.fast as fast_engine
 from stickslip.sim.fast import simulate_fast
 from stickslip.sim.hybrid import simulate_hybrid
 from stickslip.sim.inputs import TorqueSchedule
 
-ROOT = Path(__file__).resolve().parents[1]
 TARGET_RATIO = 50.0
 TARGET_ERROR = 1e-3
 PLAIN_TOLERANCES = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10)
@@ -153,16 +148,6 @@ def plain_scipy(plant, law, wob, top, duration, dt_out, rtol, atol, mats=None):
 # --------------------------------------------------------------------------- measurement
 
 
-def best_of(fn, reps):
-    best = math.inf
-    out = None
-    for _ in range(reps):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
-
-
 def measure(name: str, reps: int) -> dict:
     sc = stickslip.load_scenario(ROOT / "scenarios" / f"{name}.toml")
     p, law, wob, top, x0 = sc.plant(), sc.law, sc.wob, sc.top_drive(), sc.initial_state()
@@ -255,8 +240,7 @@ def main() -> None:
     head = cases[0]
     out = {
         "benchmark": "single",
-        "host": {"cpus": os.cpu_count(), "machine": platform.machine(), "python": platform.python_version(),
-                 "numpy": np.__version__},
+        "host": host(),
         "targets": {"plain_over_fast": TARGET_RATIO, "max_bit_speed_error_rad_s": TARGET_ERROR},
         "headline": {
             "scenario": head["scenario"],
@@ -273,11 +257,7 @@ def main() -> None:
         },
         "cases": cases,
     }
-    text = json.dumps(out, indent=2)
-    print(text)
-    dest = ROOT / "benchmarks" / "results" / "single.json"
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    dest.write_text(text + "\n")
+    write_result("single", out)
 
 
 if __name__ == "__main__":

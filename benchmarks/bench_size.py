@@ -22,17 +22,14 @@ for the bit-speed error.
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import time
 import warnings
-from pathlib import Path
 
 import control
 import numpy as np
 
 import stickslip.sim.fast as fast_engine
+from common import host, write_result
 from stickslip.bitrock import Karnopp
 from stickslip.control import (
     InternalModel,
@@ -48,7 +45,6 @@ from stickslip.schedule import Schedule
 from stickslip.sim.fast import prepare_fast, simulate_fast
 from stickslip.sim.hybrid import simulate_hybrid
 
-ROOT = Path(__file__).resolve().parents[1]
 DURATION = 100.0
 TARGET_N, TARGET_S = 256, 2.0
 PROCESS_NOISE, MEASUREMENT_NOISE, R_LQR = (1e6, 1e6), 1e-4, 1e-3
@@ -97,7 +93,7 @@ def measure(n: int, reps: int, check: bool) -> dict:
     wob = Schedule.steps([0.0, 50.0], [97347.0, 110000.0])
     args = (p, law, wob, top, DURATION)
 
-    fast_engine._MODEL_CACHE.clear()
+    fast_engine.clear_caches()
     t0 = time.perf_counter()
     model = prepare_fast(p, top, 0.01)
     t_prepare = time.perf_counter() - t0
@@ -155,8 +151,7 @@ def main() -> None:
     big = next((r for r in rows if r["n"] == TARGET_N), None)
     out = {
         "benchmark": "size",
-        "host": {"cpus": os.cpu_count(), "machine": platform.machine(), "python": platform.python_version(),
-                 "numpy": np.__version__},
+        "host": host(),
         "scenario": "paper closed loop (tracking + Kalman observer, LQR gains), 100 s, dt_out 0.01 s",
         "growth_exponent": {
             "total_per_simulated_s": slope(ns, [r["total_per_simulated_s"] for r in rows]) if len(rows) > 1 else None,
@@ -168,11 +163,7 @@ def main() -> None:
                    "met": (big["total_s"] <= TARGET_S) if big else None},
         "sizes": rows,
     }
-    text = json.dumps(out, indent=2)
-    print(text)
-    dest = ROOT / "benchmarks" / "results" / "size.json"
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    dest.write_text(text + "\n")
+    write_result("size", out)
 
 
 if __name__ == "__main__":

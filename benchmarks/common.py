@@ -1,0 +1,40 @@
+"""Shared pieces of the benchmark scripts: host facts, best-of timing, the JSON result file."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+
+
+def host() -> dict[str, object]:
+    """CPU count, machine, Python and numpy versions."""
+    return {"cpus": os.cpu_count(), "machine": platform.machine(), "python": platform.python_version(),
+            "numpy": np.__version__}
+
+
+def best_of(fn, reps: int):
+    """``(shortest wall time [s], last result)`` of ``reps`` calls of ``fn()``."""
+    best = math.inf
+    out = None
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def write_result(name: str, out: dict) -> None:
+    """Print the result as JSON and write it to ``benchmarks/results/NAME.json``."""
+    text = json.dumps(out, indent=2)
+    print(text)
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / f"{name}.json").write_text(text + "\n")
