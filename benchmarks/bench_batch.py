@@ -7,17 +7,15 @@ Writes JSON to stdout and benchmarks/results/batch.json.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import time
-from pathlib import Path
 
 import numpy as np
 
 import stickslip
 from stickslip.sim.batch import simulate_batch
+from common import ROOT, write_result
 
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def overrides(n: int, seed: int = 0) -> dict[str, np.ndarray]:
@@ -51,11 +49,29 @@ def measure(n: int, engine: str, executor: str, workers: int | None = None, sche
     }
 
 
+def plain_throughput(n: int) -> dict:
+    """Serial plain-scipy throughput on the first ``n`` cases of the same Monte-Carlo (rtol 1e-5, the
+    loosest tolerance of ``bench_single`` within the 1e-3 rad/s accuracy target), for the ratio."""
+    from bench_single import closed_loop_matrices, plain_scipy
+    from stickslip.sim.batch import setup_run
+
+    sc = stickslip.load_scenario(ROOT / "scenarios" / "paper-closed-loop.toml")
+    ov = overrides(n)
+    tic = time.perf_counter()
+    for i in range(n):
+        st = setup_run(sc, {k: float(v[i]) for k, v in ov.items()}, i)
+        mats = closed_loop_matrices(st.plant, st.top)
+        plain_scipy(st.plant, st.law, st.wob, st.top, st.duration, st.dt_out, 1e-5, 1e-5, mats)
+    elapsed = time.perf_counter() - tic
+    return {"n": n, "rtol": 1e-5, "processes": 1, "elapsed_s": elapsed, "simulations_per_s": n / elapsed}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--n", type=int, default=10_000)
     ap.add_argument("--engine", default="fast", choices=["fast", "reference"])
     ap.add_argument("--dask", action="store_true", help="also run on a 2-worker dask LocalCluster")
+    ap.add_argument("--plain", type=int, default=50, help="plain-scipy runs timed for the ratio (one process)")
     args = ap.parse_args()
     local = measure(args.n, args.engine, "local")
     out = {"local": {k: v for k, v in local.items() if k != "table"}}
@@ -68,9 +84,9 @@ def main() -> None:
         out["dask"] = {k: v for k, v in d.items() if k != "table"}
         out["dask_over_local_throughput"] = d["simulations_per_s"] / local["simulations_per_s"]
         out["dask_rows_identical"] = bool(d["table"].equals(local["table"]))
-    (ROOT / "benchmarks" / "results").mkdir(parents=True, exist_ok=True)
-    (ROOT / "benchmarks" / "results" / "batch.json").write_text(json.dumps(out, indent=2) + "\n")
-    print(json.dumps(out, indent=2))
+    out["plain_scipy"] = plain_throughput(args.plain)
+    out["local_over_plain_scipy"] = local["simulations_per_s"] / out["plain_scipy"]["simulations_per_s"]
+    write_result("batch", out)
 
 
 if __name__ == "__main__":

@@ -166,6 +166,10 @@ def test_fast_batch_rows_agree_with_reference_rows():
 
 
 def test_fast_engine_refuses_what_it_cannot_do():
-    sc = stickslip.load_scenario(SCEN / "paper-smc.toml")
-    with pytest.raises(StickslipInputError, match="reference"):
+    """Sliding-mode control runs on the compiled Runge–Kutta kernel; a rough Stribeck law on neither kernel."""
+    data = tomllib.loads((SCEN / "paper-smc.toml").read_text())
+    assert (simulate_batch(scenario_from_dict(data), {"wob_N": [1e5]}, engine="fast", workers=1)["status"] == "ok").all()
+    rough = {"law": "stribeck", "wob": 1e5, "R_b": 0.1556, "mu_s": 0.8, "mu_c": 0.5, "v_s": 1.0, "delta": 0.5}
+    sc = scenario_from_dict({**data, "bit_rock": rough})
+    with pytest.raises(StickslipInputError, match="engine='reference'"):
         simulate_batch(sc, {"wob_N": [1e5]}, engine="fast", workers=1)

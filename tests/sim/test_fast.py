@@ -175,11 +175,16 @@ def test_output_grid_contract():
     assert np.all(res.omega_bit[res.t < res.events[0].t] == 0.0)
 
 
-def test_refuses_sliding_mode_control():
+def test_sliding_mode_control_goes_to_the_runge_kutta_engine():
+    """The modal method refuses sat(); simulate_fast hands SMC to the compiled RK engine."""
     sc = scenario("paper-closed-loop")
     top = SlidingModeControl(sc.plant(), 12.0)
     with pytest.raises(StickslipInputError, match="does not support controller 'smc'; use engine='reference'"):
-        simulate_fast(sc.plant(), sc.law, sc.wob, top, 10.0)
+        prepare_fast(sc.plant(), top)
+    fast, ref = run_both(sc, 30.0, top=top)
+    assert fast.meta["engine"] == "fast" and fast.meta["method"] == "rk"
+    assert max_err(fast.omega_bit, ref.omega_bit) <= 1e-5
+    assert [e.kind for e in fast.events] == [e.kind for e in ref.events]
 
 
 def test_refuses_what_it_cannot_resolve():

@@ -6,7 +6,7 @@ Study file (``stickslip robustness STUDY.toml --out DIR``)::
     controllers = ["paper-closed-loop.toml", "paper-smc.toml", "pi-stiff.toml", "soft-pi.toml"]
     n = 1000                     # cases (the same cases for every controller)
     seed = 1
-    engine = "fast"              # controllers the fast engine refuses (SMC) run on the reference engine
+    engine = "fast"              # top drives no compiled kernel takes run on the reference engine
     duration = "100 s"
     ssi_threshold = 0.1          # suppressed = no stick in the second half and SSI below this
     [uncertain]                  # any batch parameter, as in a sweep's [monte_carlo]
@@ -90,7 +90,7 @@ def run_study(study: RobustnessStudy, executor: str = "local", scheduler: str | 
         except StickslipInputError as err:
             if engine != "fast" or "engine='reference'" not in str(err):
                 raise
-            engine = "reference"  # e.g. sliding-mode control: the compiled engine refuses it
+            engine = "reference"  # a top drive neither compiled kernel takes
             df = simulate_batch(sc, overrides, engine=engine, executor=executor, scheduler=scheduler, workers=workers)
         df.insert(0, "engine", engine)
         df.insert(0, "case", np.arange(len(df)))

@@ -304,57 +304,101 @@ def run_chunk(scenario, names: list[str], values: np.ndarray, engine: str, times
     return rows
 
 
-def _kernel_runs(batch_runs, model, laws, wobs, drives, duration, z0, threads: bool):
-    """The batch kernel on all numba threads, or on one (inside a pool or dask worker).
+def _kernel_runs(batch_runs, model, laws, wobs, drives, duration, z0, threads: bool, **options):
+    """A batch kernel on all numba threads, or on one (inside a pool or dask worker).
 
-    The threaded kernel with a single thread is faster than the serial build
-    (1.37 vs 1.84 ms per paper closed-loop run here), so both cases use it.
+    ``options`` go to the kernel (e.g. ``seeds`` of the Runge–Kutta kernel).
     """
-    import numba
+    return batch_runs(model, laws, wobs, drives, duration=duration, z0=z0, parallel=threads, **options)
 
-    previous = numba.get_num_threads()
-    if not threads:
-        numba.set_num_threads(1)
-    try:
-        return batch_runs(model, laws, wobs, drives, duration=duration, z0=z0, parallel=True)
-    finally:
-        numba.set_num_threads(previous)
+
+def _noise_seed(scenario, params: dict[str, float], run_index: int) -> int:
+    """The sensor-noise seed of one run, as :func:`_actuated` sets it."""
+    seed = int(scenario.spec.actuator.seed)
+    return seed + run_index if ("delay_s" in params or "noise_rad_s" in params) else seed
+
+
+def _metric_rows(out: np.ndarray, members: list[int], params_list: list[dict], rows: list,
+                 diverged_status: int | None = None) -> None:
+    """Rows of ``members`` from kernel metrics (columns of ``fast.METRIC_NAMES``), in place."""
+    from stickslip.sim.fast import METRIC_NAMES
+
+    col = {name: j for j, name in enumerate(METRIC_NAMES)}
+    col["settling_time_s"] = col["settling_time_2pct_s"]
+    for k, i in enumerate(members):
+        row: dict[str, object] = dict(params_list[i])
+        status = int(out[k, col["status"]])
+        vals = {key: float(out[k, col[key]]) for key in METRICS}
+        finite = all(math.isfinite(vals[key]) for key in ("peak_bit_rad_s", "peak_torque_top_Nm"))
+        if status == diverged_status or (status == 0 and (not finite or abs(vals["peak_bit_rad_s"]) > DIVERGED)):
+            row.update({key: math.nan for key in METRICS})
+            row["status"] = "error: the simulation diverged (unstable closed loop)"
+        elif status != 0:
+            row.update({key: math.nan for key in METRICS})
+            row["status"] = f"error: fast engine status {status}; rerun with engine='reference'"
+        else:
+            row.update(vals)
+            row["n_stick_events"] = int(vals["n_stick_events"])
+            row["status"] = "ok"
+        rows[i] = row
 
 
 def _run_chunk_fast(scenario, names: list[str], values: np.ndarray, first_index: int, threads: bool) -> list[dict]:
-    """The compiled batch kernel: one prepared model per structural group, many runs each."""
-    from stickslip.sim.fast import METRIC_NAMES, batch_runs, prepare_fast
+    """The compiled batch kernels: one prepared model per structural group, many runs each.
+
+    Top drives the modal kernel refuses (sliding-mode control, a realistic
+    top drive) run on the compiled Runge–Kutta kernel; its runs of all groups
+    share one call per state layout.
+    """
+    from stickslip.sim.fast import batch_runs, prepare_fast
 
     groups: dict[tuple, list[int]] = {}
     params_list = [dict(zip(names, (float(v) for v in vals))) for vals in values]
     for i, params in enumerate(params_list):
         groups.setdefault(tuple(params.get(k) for k in STRUCTURAL), []).append(i)
     rows: list[dict | None] = [None] * len(params_list)
+    rk_runs: list[tuple[int, RunSetup]] = []
     for members in groups.values():
         setup = setup_run(scenario, params_list[members[0]], first_index + members[0])
-        model = prepare_fast(setup.plant, setup.top, dt_out=setup.dt_out)
+        try:
+            model = prepare_fast(setup.plant, setup.top, dt_out=setup.dt_out)
+        except StickslipInputError:
+            rk_runs += [(i, setup) for i in members]
+            continue
         laws = [run_law(scenario, params_list[i]) for i in members]
         wobs = [run_wob(scenario, params_list[i]) for i in members]
         drives = [run_drive(scenario, params_list[i]) for i in members]
         z0 = np.tile(setup.x0, (len(members), 1))
         out = _kernel_runs(batch_runs, model, laws, wobs, drives, setup.duration, z0, threads)
-        col = {name: j for j, name in enumerate(METRIC_NAMES)}
-        col["settling_time_s"] = col["settling_time_2pct_s"]
-        for k, i in enumerate(members):
-            row: dict[str, object] = dict(params_list[i])
-            status = int(out[k, col["status"]])
-            vals = {key: float(out[k, col[key]]) for key in METRICS}
-            finite = all(math.isfinite(vals[key]) for key in ("peak_bit_rad_s", "peak_torque_top_Nm"))
-            if status != 0 or not finite or abs(vals["peak_bit_rad_s"]) > DIVERGED:
-                row.update({key: math.nan for key in METRICS})
-                row["status"] = (f"error: fast engine status {status}; rerun with engine='reference'"
-                                 if status != 0 else "error: the simulation diverged (unstable closed loop)")
-            else:
-                row.update(vals)
-                row["n_stick_events"] = int(vals["n_stick_events"])
-                row["status"] = "ok"
-            rows[i] = row
+        _metric_rows(out, members, params_list, rows)
+    if rk_runs:
+        _run_rk(scenario, params_list, rk_runs, first_index, threads, rows)
     return rows  # type: ignore[return-value]
+
+
+def _run_rk(scenario, params_list: list[dict], runs: list[tuple[int, RunSetup]], first_index: int, threads: bool,
+            rows: list) -> None:
+    """Runs on the compiled Runge–Kutta kernel (one model per structural group), rows in place."""
+    from stickslip.sim.rk import ST_DIVERGED, batch_runs_rk, prepare_rk
+
+    models: dict[int, object] = {}
+    layouts: dict[tuple, list[tuple[int, object, RunSetup]]] = {}
+    for i, setup in runs:
+        key = id(setup)
+        if key not in models:
+            models[key] = prepare_rk(setup.plant, setup.top, dt_out=setup.dt_out)
+        model = models[key]
+        layouts.setdefault((model.layout, setup.duration), []).append((i, model, setup))
+    for (_, duration), group in layouts.items():
+        members = [i for i, _, _ in group]
+        laws = [run_law(scenario, params_list[i]) for i in members]
+        wobs = [run_wob(scenario, params_list[i]) for i in members]
+        drives = [run_drive(scenario, params_list[i]) for i in members]
+        seeds = [_noise_seed(scenario, params_list[i], first_index + i) for i in members]
+        z0 = np.stack([setup.x0 for _, _, setup in group])
+        out = _kernel_runs(batch_runs_rk, [md for _, md, _ in group], laws, wobs, drives, duration, z0, threads,
+                           seeds=seeds)
+        _metric_rows(out, members, params_list, rows, diverged_status=ST_DIVERGED)
 
 
 def chunks_of(n: int, size: int) -> list[tuple[int, int]]:

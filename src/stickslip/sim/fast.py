@@ -65,16 +65,25 @@ instead of returning a result it cannot vouch for.  ``Result.meta`` reports
 conservative bound on the accumulated bit-speed error of the friction
 approximation).
 
-Unsupported (refused with a StickslipInputError that says to use
-``engine='reference'``): :class:`~stickslip.control.laws.SlidingModeControl`
-(``sat`` is a second nonlinearity), top drives without a linear form (e.g. the
-sampled / saturating ``sim.actuator.RealTopDrive``), bit–rock laws other than
-Karnopp and Stribeck (Stribeck needs ``delta >= 1``).
+Not for this method: :class:`~stickslip.control.laws.SlidingModeControl`
+(``sat`` is a second nonlinearity) and the sampled / saturating
+``sim.actuator.RealTopDrive``; :func:`simulate_fast` hands them to the compiled
+Runge–Kutta engine (:mod:`stickslip.sim.rk`).  Refused with a
+StickslipInputError that says to use ``engine='reference'``: bit–rock laws
+other than Karnopp and Stribeck (Stribeck needs ``delta >= 1``) and top drives
+neither compiled engine knows.
+
+*Output.*  A single run returns the columns (ω_top, ω_b, T_r, T_b, WOB and the
+controller's linear columns such as the estimated bit speed) from a few output
+channels: at the interior points of the recorded steps one matrix product per
+(mode, level) maps ``[η0, r, g]`` straight to the channels.  The full state
+arrays (``Result.states``, ``controller_states``) are built from the same
+records on first access.
 
 Speed (2-core VM, numba cache warm, model cached): the paper's closed loop,
-100 s on a 0.01 s grid, ≈1.1 ms with bit-speed error ≈3e-8 rad/s against a
-1e-11-tolerance reference; see ``benchmarks/bench_single.py`` and
-``benchmarks/bench_size.py``.
+100 s on a 0.01 s grid, ≈0.5 ms (kernel ≈0.17 ms, 127 steps) with bit-speed
+error ≈3e-8 rad/s against a 1e-11-tolerance reference; see
+``benchmarks/bench_single.py`` and ``benchmarks/bench_size.py``.
 """
 
 from __future__ import annotations
@@ -2091,6 +2100,10 @@ def simulate_fast(
 
     Same contract as :func:`~stickslip.sim.hybrid.simulate_hybrid` (columns,
     events, phases, peaks on the same output grid); ``meta["engine"] = "fast"``.
+    Sliding-mode control and the realistic top drive (``RealTopDrive``: sampling,
+    noise, delay, limits, motor lag) go to the compiled Runge–Kutta engine
+    :func:`stickslip.sim.rk.simulate_rk` (``meta["method"] = "rk"``; ``h`` and
+    ``tol`` do not apply there); everything else uses the exact modal method.
 
     Parameters
     ----------
@@ -2118,6 +2131,10 @@ def simulate_fast(
         raise fail("dt_out", f"must be > 0 and <= duration ({duration} s)", dt_out)
     if not (math.isfinite(tol) and tol > 0):
         raise fail("tol", "must be a finite number > 0 [rad/s^2]", tol)
+    if _needs_rk(top):
+        from stickslip.sim.rk import simulate_rk
+
+        return simulate_rk(plant, law, wob, top, duration, dt_out=dt_out, x0=x0)
     law_id, par = law_parameters(law)
     model = prepare_fast(plant, top, dt_out=dt_out, h=h)
     grid = _grid(duration, dt_out)
@@ -2295,6 +2312,14 @@ def _channels(model, top, lin, out_eta, out_mode, rec, rec_i, gstart, gcount, ru
         return states[:, : model.m], states[:, model.m :]
 
     return columns, source
+
+
+def _needs_rk(top: TopDrive) -> bool:
+    """True for the top drives with a second nonlinearity: the compiled Runge–Kutta engine takes them."""
+    from stickslip.control.laws import SlidingModeControl
+    from stickslip.sim.actuator import RealTopDrive
+
+    return isinstance(top, (SlidingModeControl, RealTopDrive))
 
 
 _UNWRITTEN = 99
