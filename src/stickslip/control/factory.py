@@ -144,10 +144,20 @@ class TrackingSpec(_Strict):
     internal_model: InternalModelSpec = InternalModelSpec()
 
     def build(self, plant: Plant):
-        im = self.internal_model.build()
-        return ObserverTrackingController(
-            plant, self.gains.build(plant, im), self.observer.build(plant), im, self.reference
-        )
+        key = (self.model_dump_json(exclude={"reference"}), string_key(plant.string), plant.A.tobytes())
+        design = _DESIGNS.get(key)
+        if design is None:
+            im = self.internal_model.build()
+            design = _DESIGNS[key] = (self.gains.build(plant, im), self.observer.build(plant), im)
+            while len(_DESIGNS) > _BUILT_SIZE:
+                _DESIGNS.popitem(last=False)
+        gains, observer, im = design
+        return ObserverTrackingController(plant, gains, observer, im, self.reference)
+
+
+#: Gains, observer and internal model of the tracking controller per design plant and table without its
+#: reference (a batch over reference speeds designs once).
+_DESIGNS: OrderedDict = OrderedDict()
 
 
 class SMCSpec(_Strict):
