@@ -59,3 +59,34 @@ def test_bad_study_files(tmp_path, capsys, extra, needle):
     err = capsys.readouterr().err
     assert needle in err and err.count("\n") == 1
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("name", ["robustness.toml", "robustness-realistic.toml"])
+def test_shipped_studies_are_valid(name):
+    study = RobustnessStudy(SCEN / name)
+    assert len(study.scenarios) == 4 and study.table.shape[0] >= 500
+    assert {"wob_N", "mu_static", "inertia_scale"} <= set(study.names)
+    if name == "robustness-realistic.toml":
+        assert {"delay_s", "noise_rad_s"} <= set(study.names)
+
+
+def test_compiled_engines_give_the_reference_rows(tmp_path):
+    """SMC and a sampled, delayed, noisy top drive on the compiled engines: the rows of the reference engine."""
+    path = tmp_path / "study.toml"
+    path.write_text(
+        f'controllers = ["{SCEN / "paper-closed-loop.toml"}", "{SCEN / "paper-smc.toml"}"]\n'
+        'n = 3\nseed = 5\nduration = "60 s"\n'
+        '[uncertain]\nwob_N = { dist = "uniform", low = "80 kN", high = "140 kN" }\n'
+        'delay_s = { dist = "uniform", low = 0.0, high = 0.02 }\n'
+        'noise_rad_s = { dist = "uniform", low = 0.0, high = 0.05 }\n'
+    )
+    fast = run_study(RobustnessStudy(path), workers=1)
+    text = path.read_text().replace("n = 3\n", 'n = 3\nengine = "reference"\n')
+    path.write_text(text)
+    ref = run_study(RobustnessStudy(path), workers=1)
+    assert (fast["engine"] == "fast").all() and (ref["engine"] == "reference").all()
+    assert (fast["status"] == ref["status"]).all() and (fast["status"] == "ok").all()
+    for key, tol in (("peak_bit_rad_s", 1e-4), ("ssi", 1e-4), ("stick_fraction", 1e-3),
+                     ("peak_torque_top_Nm", 1e-1), ("settling_time_s", 0.02)):
+        np.testing.assert_allclose(fast[key], ref[key], rtol=0, atol=tol, equal_nan=True, err_msg=key)
+    assert (fast["n_stick_events"] == ref["n_stick_events"]).all()
