@@ -143,9 +143,11 @@ def main() -> None:
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--check-upto", type=int, default=64, help="compare with the reference engine up to this n")
     args = ap.parse_args()
-    # warm-up: JIT from the disk cache
-    simulate_fast(plant(preset("paper")), Karnopp(), Schedule.constant(97347.0),
-                  design(4)[1], 1.0)
+    # warm-up: JIT (from the disk cache) of both output paths: channel tables (small models) and
+    # modal rows converted by BLAS (large models)
+    for n in (4, 16):
+        p_w, top_w, _ = design(n)
+        simulate_fast(p_w, Karnopp(), Schedule.constant(97347.0), top_w, 1.0).states
     rows = [measure(n, args.reps, n <= args.check_upto) for n in args.sizes]
     ns = [r["n"] for r in rows]
     big = next((r for r in rows if r["n"] == TARGET_N), None)
