@@ -698,6 +698,25 @@ def _metric_point(t, om, u, r, T_end, settle_end, has_ref, acc):
 
 
 @njit(cache=True)
+def _finish_metrics(acc, stick_acc, n_stick, T_end, has_ref, status, metrics):
+    """The batch metrics (columns of METRIC_NAMES) from the grid accumulators of :func:`_metric_point`."""
+    metrics[0] = acc[7]
+    mean = acc[2] / acc[3] if acc[3] > 0 else np.nan
+    if mean != 0.0 and mean == mean:
+        metrics[1] = (acc[0] - acc[1]) / (2.0 * mean)
+    else:
+        metrics[1] = np.nan
+    metrics[2] = stick_acc / (0.5 * T_end)
+    metrics[3] = n_stick
+    if has_ref and acc[6] > 0.5:
+        metrics[4] = np.nan if acc[5] > 0.5 else acc[4]
+    else:
+        metrics[4] = np.nan
+    metrics[5] = acc[8]
+    metrics[6] = status
+
+
+@njit(cache=True)
 def _emit(t, oi, xi, nr, imi, mode, chat_w_s, chat_u_s, u_r, r, record, out_eta, out_mode, T_end, settle_end,
           has_ref, acc):
     if record:
@@ -1315,20 +1334,7 @@ def _run(
             lo_ = max(stick_t, 0.5 * T_end)
             if T_end > lo_:
                 stick_acc += T_end - lo_
-        metrics[0] = acc[7]
-        mean = acc[2] / acc[3] if acc[3] > 0 else np.nan
-        if mean != 0.0 and mean == mean:
-            metrics[1] = (acc[0] - acc[1]) / (2.0 * mean)
-        else:
-            metrics[1] = np.nan
-        metrics[2] = stick_acc / (0.5 * T_end)
-        metrics[3] = n_stick
-        if has_ref and acc[6] > 0.5:
-            metrics[4] = np.nan if acc[5] > 0.5 else acc[4]
-        else:
-            metrics[4] = np.nan
-        metrics[5] = acc[8]
-        metrics[6] = status
+        _finish_metrics(acc, stick_acc, n_stick, T_end, has_ref, status, metrics)
     info_i[0] = status
     info_i[1] = n_ev
     info_i[2] = n_pk

@@ -81,7 +81,7 @@ from stickslip.errors import SimulationError, StickslipInputError, fail
 from stickslip.model.statespace import Plant
 from stickslip.results import BASE_COLUMNS, Event, Phase, Result
 from stickslip.schedule import Schedule
-from stickslip.sim.fast import METRIC_NAMES, _law, _metric_point, law_parameters, threads
+from stickslip.sim.fast import METRIC_NAMES, _finish_metrics, _law, _metric_point, law_parameters, threads
 from stickslip.sim.hybrid import DIVERGED, MAX_EVENTS, _output_grid
 from stickslip.sim.inputs import TopDrive, TorqueSchedule
 
@@ -554,6 +554,17 @@ def _emit_points(fm, im, y, Fd, t, h, t_stop, gi, gi_end, n_out, dt_out, mode, r
 
 
 @njit(cache=True)
+def _record_event(ev_t, ev_kind, ev_mode, n_ev, t, kind, new_mode):
+    """Store event ``n_ev``; False when the event arrays are full."""
+    if n_ev >= ev_t.shape[0]:
+        return False
+    ev_t[n_ev] = t
+    ev_kind[n_ev] = kind
+    ev_mode[n_ev] = new_mode
+    return True
+
+
+@njit(cache=True)
 def _stick_time(mode, t, stick_t, T_end):
     """Stuck time in the second half of the run ending at t (leaving a stick phase)."""
     if mode != 0:
@@ -802,15 +813,10 @@ def _run(
                     elif new_mode != mode:
                         kind = EV_REVERSE
                 if kind >= 0:
-                    if record:
-                        if n_ev < ev_t.shape[0]:
-                            ev_t[n_ev] = t_ev
-                            ev_kind[n_ev] = kind
-                            ev_mode[n_ev] = new_mode
-                        else:
-                            status = ST_EVENTS_FULL
-                            info_f[0] = t_ev
-                            break
+                    if record and not _record_event(ev_t, ev_kind, ev_mode, n_ev, t_ev, kind, new_mode):
+                        status = ST_EVENTS_FULL
+                        info_f[0] = t_ev
+                        break
                     if kind == EV_STICK:
                         n_stick += 1
                         stick_t = t_ev
@@ -845,15 +851,10 @@ def _run(
         if mode == 0:
             new_mode = _choose_mode(fm, im, z, w, Rb, ms)
             if new_mode != 0:
-                if record:
-                    if n_ev < ev_t.shape[0]:
-                        ev_t[n_ev] = t
-                        ev_kind[n_ev] = EV_SLIP
-                        ev_mode[n_ev] = new_mode
-                    else:
-                        status = ST_EVENTS_FULL
-                        info_f[0] = t
-                        break
+                if record and not _record_event(ev_t, ev_kind, ev_mode, n_ev, t, EV_SLIP, new_mode):
+                    status = ST_EVENTS_FULL
+                    info_f[0] = t
+                    break
                 stick_acc += _stick_time(mode, t, stick_t, T_end)
                 n_ev += 1
                 mode = new_mode
@@ -865,20 +866,7 @@ def _run(
                      settle_end, record, out_z, out_u, out_mode, acc, zg)
     if not record:
         stick_acc += _stick_time(mode, T_end, stick_t, T_end)
-        metrics[0] = acc[7]
-        mean = acc[2] / acc[3] if acc[3] > 0 else np.nan
-        if mean != 0.0 and mean == mean:
-            metrics[1] = (acc[0] - acc[1]) / (2.0 * mean)
-        else:
-            metrics[1] = np.nan
-        metrics[2] = stick_acc / (0.5 * T_end)
-        metrics[3] = n_stick
-        if im[IM_HASREF] != 0 and acc[6] > 0.5:
-            metrics[4] = np.nan if acc[5] > 0.5 else acc[4]
-        else:
-            metrics[4] = np.nan
-        metrics[5] = acc[8]
-        metrics[6] = status
+        _finish_metrics(acc, stick_acc, n_stick, T_end, im[IM_HASREF] != 0, status, metrics)
     info_i[0] = status
     info_i[1] = n_ev
     info_i[2] = n_pk
