@@ -92,10 +92,12 @@ def simulate(scenario: Path, out: Path | None, duration: str | None, dt_out: str
     elapsed = time.perf_counter() - tic
     write_run(result, sc, out, extra={"wall_time_s": elapsed})
     m = stick_slip_metrics(result)
+    period = m["period_s"]
+    cycle = f"last period {period:.3f} s" if period == period else "no stick-slip cycle"
     _say(
-        f"{sc.name}: {result.duration:g} s simulated in {elapsed:.2f} s — "
+        f"{sc.name}: {result.duration:g} s simulated in {elapsed:.2f} s ({result.meta.get('engine')} engine) — "
         f"{m['n_stick_events']} stick events, peak bit speed {m['peak_bit_rad_s']:.3f} rad/s, "
-        f"last period {m['period_s']:.3f} s -> {out}/"
+        f"{cycle} -> {out}/"
     )
 
 
