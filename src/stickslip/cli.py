@@ -245,7 +245,9 @@ def stick_slip_map(map_file: Path, out: Path | None, executor: str, scheduler: s
 @click.option("--executor", type=click.Choice(["local", "dask"]), default="local", show_default=True)
 @click.option("--scheduler", default=None, help="Dask scheduler address (default: a local cluster).")
 @click.option("--workers", type=click.IntRange(min=1), default=None, help="Local processes (default: all cores).")
-def robustness(study_file: Path, out: Path | None, executor: str, scheduler: str | None, workers: int | None) -> None:
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def robustness(study_file: Path, out: Path | None, executor: str, scheduler: str | None, workers: int | None,
+               quiet: bool) -> None:
     """Monte-Carlo robustness of every controller: suppression fraction, metric distributions, plots."""
     from stickslip.analysis.robustness import RobustnessStudy, markdown_table, robustness_figure, run_study, summarise
     from stickslip.report.figures import save
@@ -254,7 +256,7 @@ def robustness(study_file: Path, out: Path | None, executor: str, scheduler: str
     study = RobustnessStudy(study_file)
     out = _check_out(out or Path("out") / study.name)
     tic = time.perf_counter()
-    df = run_study(study, executor=executor, scheduler=scheduler, workers=workers)
+    df = run_study(study, executor=executor, scheduler=scheduler, workers=workers, progress=not quiet)
     elapsed = time.perf_counter() - tic
     summary = summarise(df, study.threshold)
     out.mkdir(parents=True, exist_ok=True)

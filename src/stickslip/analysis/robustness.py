@@ -68,8 +68,8 @@ class RobustnessStudy:
 
 
 def run_study(study: RobustnessStudy, executor: str = "local", scheduler: str | None = None,
-              workers: int | None = None):
-    """All controllers × all cases.
+              workers: int | None = None, progress: bool = False):
+    """All controllers × all cases (``progress``: a bar on stderr, advanced per controller).
 
     Returns
     -------
@@ -78,27 +78,41 @@ def run_study(study: RobustnessStudy, executor: str = "local", scheduler: str | 
         batch metrics, ``status`` and ``suppressed``.
     """
     import pandas as pd
-
-    from stickslip.sim.batch import simulate_batch
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     frames = []
     overrides = {k: study.table[:, i] for i, k in enumerate(study.names)}
-    for sc in study.scenarios:
-        engine = study.engine
-        try:
-            df = simulate_batch(sc, overrides, engine=engine, executor=executor, scheduler=scheduler, workers=workers)
-        except StickslipInputError as err:
-            if engine != "fast" or "engine='reference'" not in str(err):
-                raise
-            engine = "reference"  # a top drive neither compiled kernel takes
-            df = simulate_batch(sc, overrides, engine=engine, executor=executor, scheduler=scheduler, workers=workers)
-        df.insert(0, "engine", engine)
-        df.insert(0, "case", np.arange(len(df)))
-        df.insert(0, "controller", sc.name)
-        ok = df["status"] == "ok"
-        df["suppressed"] = ok & (df["stick_fraction"] == 0) & (df["ssi"] < study.threshold)
-        frames.append(df)
+    n = study.table.shape[0]
+    bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                   console=Console(stderr=True), disable=not progress, transient=True)
+    with bar:
+        task = bar.add_task(f"robustness {study.name}", total=n * len(study.scenarios))
+        for sc in study.scenarios:
+            bar.update(task, description=f"robustness {study.name}: {sc.name}")
+            frames.append(_controller_rows(study, sc, overrides, executor, scheduler, workers))
+            bar.update(task, advance=n)
     return pd.concat(frames, ignore_index=True)
+
+
+def _controller_rows(study: RobustnessStudy, sc, overrides, executor, scheduler, workers):
+    """One controller's batch, with the ``engine``, ``case``, ``controller`` and ``suppressed`` columns."""
+    from stickslip.sim.batch import simulate_batch
+
+    engine = study.engine
+    try:
+        df = simulate_batch(sc, overrides, engine=engine, executor=executor, scheduler=scheduler, workers=workers)
+    except StickslipInputError as err:
+        if engine != "fast" or "engine='reference'" not in str(err):
+            raise
+        engine = "reference"  # a top drive neither compiled kernel takes
+        df = simulate_batch(sc, overrides, engine=engine, executor=executor, scheduler=scheduler, workers=workers)
+    df.insert(0, "engine", engine)
+    df.insert(0, "case", np.arange(len(df)))
+    df.insert(0, "controller", sc.name)
+    ok = df["status"] == "ok"
+    df["suppressed"] = ok & (df["stick_fraction"] == 0) & (df["ssi"] < study.threshold)
+    return df
 
 
 def summarise(df, threshold: float) -> list[dict[str, object]]:
