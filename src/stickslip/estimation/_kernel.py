@@ -100,11 +100,13 @@ def _condition_on_zero(z, P, b):
 @numba.njit(cache=True)
 def run_filter(
     Phi_st, Gu_st, Q_st, Phi_sl, Gu_sl, Gb_sl, Q_sl, T1row, Abit, B1bit, bit,
-    y, u, w, nsub, h, R, law_id, prm, brk, z0, P0, mode0, ll_start,
+    y, u, w, nsub, h, R, law_id, prm, brk, z0, P0, mode0, ll_start, d_frac,
     rec_wb, rec_tb, rec_st, rec_t1, rec_wr, rec_dl, rec_pwb,
 ):
     """One hybrid EKF run; returns the innovation log-likelihood from sample ``ll_start`` on.
 
+    ``d_frac > 0`` bounds the slip-torque correction, ``|δ| ≤ d_frac μ_c W R_b``
+    (the estimate is projected onto the bound after every update and sub-step).
     ``rec_*`` arrays of length 0 switch recording off.
     """
     n = z0.size
@@ -126,6 +128,7 @@ def run_filter(
     for k in range(N):
         wk = w[k]
         ts = static_torque(law_id, prm, wk) * brk
+        dmax = d_frac * prm[0] * prm[2] * wk if d_frac > 0.0 else math.inf
         # ---- measurement update (y = omega_top = z[0])
         yk = y[k]
         if not math.isnan(yk):
@@ -144,6 +147,7 @@ def run_filter(
                     v = 0.5 * (P[i, j] + P[j, i])
                     P[i, j] = v
                     P[j, i] = v
+            z[m] = min(max(z[m], -dmax), dmax)
             if mode == 0:
                 z[bit] = 0.0
             elif mode * z[bit] < 0.0:
@@ -223,6 +227,7 @@ def run_filter(
                     F[i, m] += Gb_sl[i] * gd
                 _propagate(F, P, Q_sl, tmp, n)  # P = F P F' + Q
                 z[:] = zn
+                z[m] = min(max(z[m], -dmax), dmax)
                 if s * z[bit] <= 0.0:
                     zb = z[bit]
                     z[bit] = 0.0
@@ -241,7 +246,7 @@ def run_filter(
 @numba.njit(cache=True, parallel=True)
 def batch_loglik(
     Phi_st, Gu_st, Q_st, Phi_sl, Gu_sl, Gb_sl, Q_sl, T1row, Abit, B1bit, bit,
-    y, u, w, nsub, h, R, law_id, prms, brk, z0, P0, mode0, ll_start,
+    y, u, w, nsub, h, R, law_id, prms, brk, z0, P0, mode0, ll_start, d_frac,
 ):
     """Log-likelihood of every parameter set (rows of ``prms``)."""
     K = prms.shape[0]
@@ -251,7 +256,7 @@ def batch_loglik(
     for i in numba.prange(K):
         out[i] = run_filter(
             Phi_st, Gu_st, Q_st, Phi_sl, Gu_sl, Gb_sl, Q_sl, T1row, Abit, B1bit, bit,
-            y, u, w, nsub, h, R, law_id, prms[i], brk, z0, P0, mode0, ll_start,
+            y, u, w, nsub, h, R, law_id, prms[i], brk, z0, P0, mode0, ll_start, d_frac,
             e, e, eb, e, e, e, e,
         )
     return out

@@ -24,18 +24,26 @@ stops) and corrects with the measured top speed ``y = ω_r`` at every sample.
 The measured top torque is the input ``u``; process noise: the top-torque
 measurement noise and a model-error allowance through ``B``, a white
 bit-torque noise through ``B1`` (slip only), the random walk of ``δ`` and a
-small noise on every state.
+small noise on every state.  The correction is bounded, ``|δ| ≤
+correction_bound · μ_c W R_b``: it corrects the friction level, it does not
+replace it (unbounded, it can run away while the filter has not yet locked
+onto the cycle, e.g. on a log that starts mid-cycle or in a large transient).
 
 Friction identification (``adapt=True``, method ``"hybrid"``)
 -------------------------------------------------------------
 The filter's innovation log-likelihood
 ``ℓ(θ) = −½ Σ_k [ν_k² / S_k + ln(2π S_k)]`` over the whole log is maximised
 over factors ``θ = (f_s, f_c, f_γ)`` on the model's ``μ_s, μ_c`` and ``γ_b``
-(or ``1/v_s`` of the Stribeck law) by a coarse grid in ``(f_s, f_c)``
-followed by a batched pattern search in all three (one compiled filter per
-candidate, run in parallel, on the log decimated to ≤ 50 Hz).  The model's
-friction is kept unless the likelihood gains at least ``adapt_min_gain``
-(≈ a 1 % likelihood-ratio test for three parameters).  The final estimate is
+(or ``1/v_s`` of the Stribeck law) by a grid, fine in ``f_s`` (steps of
+0.025) and coarse in ``f_c`` and ``f_γ``, over the first ``adapt_grid_span``
+seconds, followed by a batched pattern search in all three over the whole
+identification span from the best distinct grid points (one compiled filter
+per candidate, run in parallel, on the log decimated to ≤ 50 Hz).  The
+likelihood is sharply peaked: a filter locks onto the recorded cycles only
+when the breakaway torque is within a few per cent, so the grid must be fine
+in ``f_s``.  The model's friction is kept unless the likelihood gains at
+least ``adapt_min_gain`` (≈ a 1 % likelihood-ratio test for three
+parameters).  The final estimate is
 the full-rate filter run with the maximising parameters.  Optionally
 (``adapt_stiffness=True``) one factor on every stiffness of the string is
 fitted first by a profile likelihood.  The breakaway torque, the
@@ -64,10 +72,15 @@ DEFAULTS: dict[str, object] = {
     "bit_torque_psd": 1e3,  # white bit-torque noise while slipping [(N·m)²·s]
     "correction_psd": 1e2,  # random walk of the slip-torque correction δ [(N·m)²/s]
     "state_psd": 1e-8,  # white noise on every state [unit²/s]
+    "correction_bound": 0.3,  # |δ| ≤ this times the Coulomb torque μ_c W R_b [-] (0: unbounded)
+    "initial_speed_std": 0.3,  # prior std of the element speeds at the first sample [rad/s]
+    "initial_twist_std": 0.6,  # prior std of the twists at the first sample [rad]
+    "initial_correction_std": 150.0,  # prior std of δ at the first sample [N·m]
     "h_max": 0.01,  # longest integration sub-step [s]
     "breakaway_factor": 1.0,  # multiplies T_s in the breakaway test [-]
     "adapt": True,  # identify the friction parameters from the log
     "adapt_range": 0.3,  # ± relative range of the friction factors searched [-]
+    "adapt_grid_span": 60.0,  # the grid stage of the identification uses the first this many seconds [s]
     "adapt_span": 600.0,  # longest stretch of the log used for the identification [s]
     "adapt_rate": 50.0,  # the identification runs on the log decimated to at most this rate [Hz],
     # with sub-steps up to 1/adapt_rate
@@ -169,6 +182,11 @@ class HybridFilter:
         Process-noise intensities (see :data:`DEFAULTS`).
     h_max : float
         Longest sub-step [s].
+    correction_bound : float
+        ``|δ| ≤ correction_bound · μ_c W R_b`` [-] (0: unbounded).
+    initial_std : tuple of float
+        Prior standard deviations at the first sample: element speeds
+        [rad/s], twists [rad], correction δ [N·m].
     """
 
     def __init__(
@@ -182,6 +200,8 @@ class HybridFilter:
         correction_psd: float,
         state_psd: float,
         h_max: float,
+        correction_bound: float = 0.0,
+        initial_std: tuple[float, float, float] = (1.0, 2.0, 500.0),
     ) -> None:
         from stickslip.estimation.estimators import _discretise, _van_loan
 
@@ -217,6 +237,8 @@ class HybridFilter:
         self.h = h
         self.dt = dt
         self.R = speed_noise**2
+        self.correction_bound = float(correction_bound)
+        self.initial_std = tuple(float(v) for v in initial_std)
         self.mats = (
             np.ascontiguousarray(Phi_st), np.ascontiguousarray(G_st[:, 0]), np.ascontiguousarray(Q_st),
             np.ascontiguousarray(Phi_sl), np.ascontiguousarray(G_sl[:, 0]), np.ascontiguousarray(G_sl[:, 1]),
@@ -231,7 +253,8 @@ class HybridFilter:
         p = self.plant
         z0 = np.zeros(self.n)
         z0[: p.m] = _initial_state(p, y0, u0)
-        P0 = np.diag(np.concatenate([np.full(p.n, 1.0), np.full(p.n - 1, 2.0**2), [500.0**2]]))
+        sw, st, sd = self.initial_std
+        P0 = np.diag(np.concatenate([np.full(p.n, sw**2), np.full(p.n - 1, st**2), [sd**2]]))
         mode0 = 0 if abs(z0[p.bit]) < 1e-9 else 1
         return z0, P0, mode0
 
@@ -248,6 +271,7 @@ class HybridFilter:
             st = np.empty(0, dtype=np.bool_)
         ll = _kernel.run_filter(
             *self.mats, y, u, w, self.nsub, self.h, self.R, law_id, prm, float(brk), z0, P0, mode0, int(ll_start),
+            self.correction_bound,
             rec["omega_bit"], rec["torque_bit"], st, rec["t1"], rec["omega_top"], rec["correction"], rec["var_wb"],
         )
         if not record:
@@ -261,15 +285,38 @@ class HybridFilter:
         z0, P0, mode0 = self.initial(float(y[0]) if math.isfinite(y[0]) else 0.0, float(u[0]))
         return _kernel.batch_loglik(
             *self.mats, y, u, w, self.nsub, self.h, self.R, int(ids[0]), np.ascontiguousarray(np.array(prms)),
-            float(brk), z0, P0, mode0, int(ll_start),
+            float(brk), z0, P0, mode0, int(ll_start), self.correction_bound,
         )
 
 
 def identify(
     filt: HybridFilter, law, y, u, w, rng: float = 0.3, ll_start: int = 0, brk: float = 1.0, n_starts: int = 2,
-    min_step=(0.003, 0.003, 0.02), grid_only: bool = False,
+    min_step=(0.003, 0.003, 0.02), grid_only: bool = False, grid_samples: int | None = None,
 ) -> dict:
-    """Maximum-likelihood friction factors ``(f_s, f_c, f_γ)`` by a coarse-to-fine grid.
+    """Maximum-likelihood friction factors ``(f_s, f_c, f_γ)`` by a grid and a pattern search.
+
+    Parameters
+    ----------
+    filt : HybridFilter
+        Filter at the rate of ``y, u, w``.
+    law : Karnopp or Stribeck
+        The model's law (factors 1).
+    y, u, w : ndarray
+        Measured top speed [rad/s], top torque [N·m], weight on bit [N].
+    rng : float
+        Factors are searched in ``1 ± rng`` [-].
+    ll_start : int
+        First sample of the likelihood sum.
+    brk : float
+        Breakaway factor.
+    n_starts : int
+        Distinct grid points the pattern search starts from.
+    min_step : sequence of 3 float
+        Pattern-search resolution per factor [-].
+    grid_only : bool
+        Stop after the grid (its best point and log-likelihood on the grid span).
+    grid_samples : int, optional
+        The grid stage uses the first this many samples (default all).
 
     Returns
     -------
@@ -279,7 +326,10 @@ def identify(
     """
     lo, hi = 1.0 - rng, 1.0 + rng
     min_step = np.asarray(min_step, dtype=float)
-    evaluated: dict[tuple[float, float, float], float] = {}
+    n_grid = y.size if grid_samples is None else int(min(max(grid_samples, 2), y.size))
+    evaluated: dict[tuple[float, float, float], float] = {}  # on the whole span
+    on_grid: dict[tuple[float, float, float], float] = evaluated if n_grid == y.size else {}
+    n_evaluations = 0
 
     def valid(f):
         fs, fc, fg = f
@@ -287,32 +337,36 @@ def identify(
             law.mu_c * fc <= law.mu_s * fs + 1e-12
         )
 
-    def evaluate(cands):
+    def evaluate(cands, store=evaluated, n=y.size):
+        nonlocal n_evaluations
         cands = [tuple(round(c, 6) for c in f) for f in cands]
-        new = sorted({f for f in cands if f not in evaluated and valid(f)})
+        new = sorted({f for f in cands if f not in store and valid(f)})
         if new:
-            lls = filt.loglik([_scaled_law(law, *f) for f in new], y, u, w, brk=brk, ll_start=ll_start)
+            lls = filt.loglik(
+                [_scaled_law(law, *f) for f in new], y[:n], u[:n], w[:n], brk=brk, ll_start=min(ll_start, n // 5),
+            )
+            n_evaluations += len(new)
             for f, v in zip(new, lls):
-                evaluated[f] = float(v) if math.isfinite(v) else -math.inf
+                store[f] = float(v) if math.isfinite(v) else -math.inf
 
-    def best():
-        return max(evaluated, key=evaluated.get)
-
-    # stage 1: grid over the breakaway and Coulomb levels (what decides the cycle)
-    fs_grid = np.arange(lo, hi + 1e-9, 0.05)
-    fc_grid = np.arange(max(lo, 0.8), min(hi, 1.2) + 1e-9, 0.05)
-    evaluate([(fs, fc, 1.0) for fs in fs_grid for fc in fc_grid])
+    # stage 1: grid, fine in the breakaway level (the filter locks onto the cycles only within a few
+    # per cent of the true static torque), coarse in the Coulomb level and the velocity weakening
+    fs_grid = np.arange(lo, hi + 1e-9, 0.025)
+    fc_grid = [max(lo, 1.0 - rng / 2), 1.0, min(hi, 1.0 + rng / 2)]
+    fg_grid = [max(lo, 1.0 - 5 * rng / 6), 1.0, min(hi, 1.0 + 5 * rng / 6)]
+    evaluate([(fs, fc, fg) for fs in fs_grid for fc in fc_grid for fg in fg_grid], on_grid, n_grid)
     if grid_only:
-        f = best()
-        return {"factors": f, "loglik": float(evaluated[f]), "evaluations": len(evaluated)}
-    # stage 2: batched pattern search in (f_s, f_c, f_γ) from the best distinct grid points
-    ranked = sorted(evaluated, key=evaluated.get, reverse=True)
+        f = max(on_grid, key=on_grid.get)
+        return {"factors": f, "loglik": float(on_grid[f]), "evaluations": n_evaluations}
+    # stage 2: batched pattern search in (f_s, f_c, f_γ) over the whole span from the best distinct grid points
+    ranked = sorted(on_grid, key=on_grid.get, reverse=True)
     starts = [ranked[0]]
     for f in ranked[1:]:
         if len(starts) >= n_starts:
             break
-        if all(abs(f[0] - g[0]) > 0.051 or abs(f[1] - g[1]) > 0.051 for g in starts):
+        if all(abs(f[0] - g[0]) > 0.051 or abs(f[1] - g[1]) > rng / 3 or abs(f[2] - g[2]) > rng / 2 for g in starts):
             starts.append(f)
+    evaluate(starts)
     moves = [(a, c, g) for a in (-1, 0, 1) for c in (-1, 0, 1) for g in (-1, 0, 1) if (a, c, g) != (0, 0, 0)]
     for cur in starts:
         step = np.array([0.025, 0.025, rng / 2])
@@ -326,25 +380,27 @@ def identify(
                 cur = nb
             else:
                 step = step / 2
-    f = best()
-    model_ll = evaluated.get((1.0, 1.0, 1.0))
-    if model_ll is None:
-        evaluate([(1.0, 1.0, 1.0)])
-        model_ll = evaluated[(1.0, 1.0, 1.0)]
+    f = max(evaluated, key=evaluated.get)
+    evaluate([(1.0, 1.0, 1.0)])
+    model_ll = evaluated[(1.0, 1.0, 1.0)]
     return {
         "factors": {"mu_s": float(f[0]), "mu_c": float(f[1]), ("gamma_b" if isinstance(law, Karnopp) else "1/v_s"): float(f[2])},
         "law": _scaled_law(law, *f),
         "loglik": float(evaluated[f]),
         "loglik_model": float(model_ll),
-        "evaluations": len(evaluated),
+        "evaluations": n_evaluations,
     }
 
 
-def _identify_stiffness(plant: Plant, law, y, u, w, make_filter, srange: float, frange: float, ll_start: int, brk: float):
+def _identify_stiffness(
+    plant: Plant, law, y, u, w, make_filter, srange: float, frange: float, ll_start: int, brk: float,
+    grid_samples: int | None = None,
+):
     """Profile likelihood over one factor on every stiffness of the string.
 
-    For each factor the friction is maximised on the coarse grid of
-    :func:`identify`; the best factor is refined by halving the step twice.
+    For each factor the friction is maximised on the grid of :func:`identify`
+    (over its first ``grid_samples`` samples); the best factor is refined by
+    halving the step twice.
     """
     from stickslip.model.statespace import plant as make_plant
 
@@ -354,7 +410,8 @@ def _identify_stiffness(plant: Plant, law, y, u, w, make_filter, srange: float, 
         f = round(float(f), 6)
         if f not in cache:
             p = make_plant(plant.string.scaled(stiffness=f))
-            r = identify(make_filter(p), law, y, u, w, rng=frange, ll_start=ll_start, brk=brk, grid_only=True)
+            r = identify(make_filter(p), law, y, u, w, rng=frange, ll_start=ll_start, brk=brk, grid_only=True,
+                         grid_samples=grid_samples)
             cache[f] = (r["loglik"], p)
         return cache[f][0]
 
@@ -396,11 +453,13 @@ def hybrid_estimate(plant: Plant, law, log: SurfaceLog, wob, **settings) -> Hybr
         raise fail(f"settings.{key}", "unknown setting for method 'hybrid'", settings[key])
     opts.update(settings)
     _law_vector(law)
-    for key in ("top_torque_psd", "bit_torque_psd", "correction_psd", "state_psd", "loglik_skip", "wob_smoothing"):
+    for key in ("top_torque_psd", "bit_torque_psd", "correction_psd", "state_psd", "loglik_skip", "wob_smoothing",
+                "correction_bound"):
         v = opts[key]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
             raise fail(f"settings.{key}", "must be a number >= 0", v)
-    for key in ("h_max", "breakaway_factor", "adapt_rate"):
+    for key in ("h_max", "breakaway_factor", "adapt_rate", "adapt_grid_span", "initial_speed_std", "initial_twist_std",
+                "initial_correction_std"):
         v = opts[key]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
             raise fail(f"settings.{key}", "must be a number > 0", v)
@@ -440,7 +499,8 @@ def hybrid_estimate(plant: Plant, law, log: SurfaceLog, wob, **settings) -> Hybr
         return HybridFilter(
             p, step, opts["speed_noise"], opts["torque_noise"] / math.sqrt(q), float(opts["top_torque_psd"]),
             float(opts["bit_torque_psd"]), float(opts["correction_psd"]), float(opts["state_psd"]),
-            float(opts["h_max"]) if h_max is None else h_max,
+            float(opts["h_max"]) if h_max is None else h_max, float(opts["correction_bound"]),
+            (float(opts["initial_speed_std"]), float(opts["initial_twist_std"]), float(opts["initial_correction_std"])),
         )
 
     ll_start = int(min(round(opts["loglik_skip"] / dt), max(y.size // 5, 0)))
@@ -460,15 +520,17 @@ def hybrid_estimate(plant: Plant, law, log: SurfaceLog, wob, **settings) -> Hybr
             q = 1
         rng_f = float(opts["adapt_range"])
         h_id = max(float(opts["h_max"]), 1.0 / float(opts["adapt_rate"]))  # identification sub-step
+        n_grid = int(round(float(opts["adapt_grid_span"]) / (dt * q))) + 1
         stiffness = None
         if opts["adapt_stiffness"]:
             stiffness = _identify_stiffness(
                 plant, law, y_i, u_i, w_i, lambda p_: make_filter(p_, dt * q, q, h_id), float(opts["stiffness_range"]),
-                rng_f, max(ll_start // q, 0), brk,
+                rng_f, max(ll_start // q, 0), brk, n_grid,
             )
             plant = stiffness["plant"]
         ident = identify(
             make_filter(plant, dt * q, q, h_id), law, y_i, u_i, w_i, rng=rng_f, ll_start=max(ll_start // q, 0), brk=brk,
+            grid_samples=n_grid,
         )
         ident["decimation"] = q
         if stiffness is not None:
