@@ -98,6 +98,21 @@ def _condition_on_zero(z, P, b):
 
 
 @numba.njit(cache=True)
+def _stop(z, P, T1row, bit, m, ts):
+    """The bit speed crossed zero while slipping: condition on ω_b = 0; stick (0) if |T1| ≤ T_s, else ±1."""
+    zb = z[bit]
+    z[bit] = 0.0
+    t1 = 0.0
+    for i in range(m):
+        t1 += T1row[i] * z[i]
+    z[bit] = zb
+    _condition_on_zero(z, P, bit)
+    if abs(t1) <= ts:
+        return 0
+    return 1 if t1 > 0.0 else -1
+
+
+@numba.njit(cache=True)
 def run_filter(
     Phi_st, Gu_st, Q_st, Phi_sl, Gu_sl, Gb_sl, Q_sl, T1row, Abit, B1bit, bit,
     y, u, w, nsub, h, R, law_id, prm, brk, z0, P0, mode0, ll_start, d_frac,
@@ -151,17 +166,7 @@ def run_filter(
             if mode == 0:
                 z[bit] = 0.0
             elif mode * z[bit] < 0.0:
-                t1 = 0.0
-                zb = z[bit]
-                z[bit] = 0.0
-                for i in range(m):
-                    t1 += T1row[i] * z[i]
-                z[bit] = zb
-                _condition_on_zero(z, P, bit)
-                if abs(t1) <= ts:
-                    mode = 0
-                else:
-                    mode = 1 if t1 > 0.0 else -1
+                mode = _stop(z, P, T1row, bit, m, ts)
         if record:
             rec_wb[k] = z[bit]
             rec_st[k] = mode == 0
@@ -229,17 +234,7 @@ def run_filter(
                 z[:] = zn
                 z[m] = min(max(z[m], -dmax), dmax)
                 if s * z[bit] <= 0.0:
-                    zb = z[bit]
-                    z[bit] = 0.0
-                    t1 = 0.0
-                    for i in range(m):
-                        t1 += T1row[i] * z[i]
-                    z[bit] = zb
-                    _condition_on_zero(z, P, bit)
-                    if abs(t1) <= ts:
-                        mode = 0
-                    else:
-                        mode = 1 if t1 > 0.0 else -1
+                    mode = _stop(z, P, T1row, bit, m, ts)
     return ll
 
 

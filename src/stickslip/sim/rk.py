@@ -530,16 +530,7 @@ def _emit_points(fm, im, y, Fd, t, h, t_stop, gi, gi_end, n_out, dt_out, mode, r
             for i in range(N):
                 zg[i] = y[i]
         else:
-            x = (tg - t) / h
-            for i in range(N):
-                v = 0.0
-                for q in range(6, -1, -1):
-                    v += Fd[q, i]
-                    if q % 2 == 0:
-                        v *= x
-                    else:
-                        v *= 1.0 - x
-                zg[i] = y[i] + v
+            _dense_at(y, Fd, (tg - t) / h, zg)
         u = _torque(fm, im, zg, zg[0], r, False)[0]
         if record:
             for i in range(N):
