@@ -223,7 +223,9 @@ def sweep(sweep_file: Path, out: Path, executor: str, scheduler: str | None, wor
 @click.option("--executor", type=click.Choice(["local", "dask"]), default="local", show_default=True)
 @click.option("--scheduler", default=None, help="Dask scheduler address (default: a local cluster).")
 @click.option("--workers", type=click.IntRange(min=1), default=None, help="Local processes (default: all cores).")
-def stick_slip_map(map_file: Path, out: Path | None, executor: str, scheduler: str | None, workers: int | None) -> None:
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def stick_slip_map(map_file: Path, out: Path | None, executor: str, scheduler: str | None, workers: int | None,
+                   quiet: bool) -> None:
     """Stick-slip map: a metric over a 2-parameter grid, one panel per controller -> PNG + Parquet."""
     from stickslip.analysis.maps import MapStudy, map_figure, run_map
     from stickslip.report.figures import save
@@ -231,7 +233,7 @@ def stick_slip_map(map_file: Path, out: Path | None, executor: str, scheduler: s
     study = MapStudy(map_file)
     out = _check_out(out or Path("out") / study.name)
     tic = time.perf_counter()
-    df = run_map(study, executor=executor, scheduler=scheduler, workers=workers)
+    df = run_map(study, executor=executor, scheduler=scheduler, workers=workers, progress=not quiet)
     out.mkdir(parents=True, exist_ok=True)
     df.to_parquet(out / "map.parquet", index=False)
     (xn, _), (yn, _) = study.axes["x"], study.axes["y"]

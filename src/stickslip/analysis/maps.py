@@ -61,8 +61,9 @@ class MapStudy:
         self.name = data.get("name", path.stem)
 
 
-def run_map(study: MapStudy, executor: str = "local", scheduler: str | None = None, workers: int | None = None):
-    """Simulate every grid point for every scenario.
+def run_map(study: MapStudy, executor: str = "local", scheduler: str | None = None, workers: int | None = None,
+            progress: bool = False):
+    """Simulate every grid point for every scenario (``progress``: a bar on stderr per scenario).
 
     Returns
     -------
@@ -73,12 +74,15 @@ def run_map(study: MapStudy, executor: str = "local", scheduler: str | None = No
 
     (xn, xv), (yn, yv) = study.axes["x"], study.axes["y"]
     X, Y = np.meshgrid(xv, yv, indexing="ij")
-    frames = []
-    for sc in study.scenarios:
+    from stickslip.analysis.progress import each_scenario
+
+    def one(sc):
         df = simulate_batch(sc, {xn: X.ravel(), yn: Y.ravel()}, engine=study.engine, executor=executor,
                             scheduler=scheduler, workers=workers)
         df.insert(0, "scenario", sc.name)
-        frames.append(df)
+        return df
+
+    frames = each_scenario(f"map {study.name}", study.scenarios, X.size, one, progress)
     return pd.concat(frames, ignore_index=True)
 
 

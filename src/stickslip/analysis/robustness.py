@@ -78,20 +78,12 @@ def run_study(study: RobustnessStudy, executor: str = "local", scheduler: str | 
         batch metrics, ``status`` and ``suppressed``.
     """
     import pandas as pd
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    frames = []
+    from stickslip.analysis.progress import each_scenario
+
     overrides = {k: study.table[:, i] for i, k in enumerate(study.names)}
-    n = study.table.shape[0]
-    bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                   console=Console(stderr=True), disable=not progress, transient=True)
-    with bar:
-        task = bar.add_task(f"robustness {study.name}", total=n * len(study.scenarios))
-        for sc in study.scenarios:
-            bar.update(task, description=f"robustness {study.name}: {sc.name}")
-            frames.append(_controller_rows(study, sc, overrides, executor, scheduler, workers))
-            bar.update(task, advance=n)
+    frames = each_scenario(f"robustness {study.name}", study.scenarios, study.table.shape[0],
+                           lambda sc: _controller_rows(study, sc, overrides, executor, scheduler, workers), progress)
     return pd.concat(frames, ignore_index=True)
 
 
