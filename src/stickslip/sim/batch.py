@@ -304,14 +304,6 @@ def run_chunk(scenario, names: list[str], values: np.ndarray, engine: str, times
     return rows
 
 
-def _kernel_runs(batch_runs, model, laws, wobs, drives, duration, z0, threads: bool, **options):
-    """A batch kernel on all numba threads, or on one (inside a pool or dask worker).
-
-    ``options`` go to the kernel (e.g. ``seeds`` of the Runge–Kutta kernel).
-    """
-    return batch_runs(model, laws, wobs, drives, duration=duration, z0=z0, parallel=threads, **options)
-
-
 def _noise_seed(scenario, params: dict[str, float], run_index: int) -> int:
     """The sensor-noise seed of one run, as :func:`_actuated` sets it."""
     seed = int(scenario.spec.actuator.seed)
@@ -378,7 +370,7 @@ def _run_chunk_fast(scenario, names: list[str], values: np.ndarray, first_index:
         wobs = [run_wob(scenario, params_list[i]) for i in members]
         drives = [run_drive(scenario, params_list[i]) for i in members]
         z0 = np.tile(setup.x0, (len(members), 1))
-        out = _kernel_runs(batch_runs, model, laws, wobs, drives, setup.duration, z0, threads)
+        out = batch_runs(model, laws, wobs, drives, duration=setup.duration, z0=z0, parallel=threads)
         _metric_rows(out, members, params_list, rows)
     if rk_runs:
         _run_rk(scenario, params_list, rk_runs, first_index, threads, rows)
@@ -405,8 +397,8 @@ def _run_rk(scenario, params_list: list[dict], runs: list[tuple[int, RunSetup]],
         drives = [run_drive(scenario, params_list[i]) for i in members]
         seeds = [_noise_seed(scenario, params_list[i], first_index + i) for i in members]
         z0 = np.stack([setup.x0 for _, _, setup in group])
-        out = _kernel_runs(batch_runs_rk, [md for _, md, _ in group], laws, wobs, drives, duration, z0, threads,
-                           seeds=seeds)
+        out = batch_runs_rk([md for _, md, _ in group], laws, wobs, drives, duration=duration, z0=z0,
+                            parallel=threads, seeds=seeds)
         _metric_rows(out, members, params_list, rows, diverged_status=ST_DIVERGED)
 
 

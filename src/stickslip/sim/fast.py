@@ -2379,22 +2379,19 @@ def _interior(model: FastModel, rec: np.ndarray, gstart: np.ndarray, gcount: np.
     return Y, ystart
 
 
-def _fill_slip_torque(law_id: int, par: np.ndarray, out_mode: np.ndarray, cols: np.ndarray) -> None:
-    """``cols[3]`` (T_b) at the slipping grid points: the law's slip torque (as ``law.slip_torque``), vectorised.
+def _slip_torque(law_id: int, par: np.ndarray, omega: np.ndarray, wob: np.ndarray, back: np.ndarray) -> np.ndarray:
+    """``law.slip_torque`` on arrays [N·m] from the kernel parameters of :func:`law_parameters`.
 
-    ``cols`` rows 1 and 4 are ω_b [rad/s] and the WOB [N]; ``out_mode`` -1/0/+1 per grid point.
+    ``omega`` bit speed [rad/s], ``wob`` [N], ``back`` True where the bit slips backwards.
     """
-    stuck = out_mode == 0
-    if stuck.all():
-        return
     R, ms, mc = par[0], par[1], par[2]
-    tb = np.abs(cols[1])
+    tb = np.abs(omega)
     if law_id == 0:
         tb *= -par[3] / par[4]
         np.exp(tb, out=tb)
         tb *= ms - mc
         tb += mc
-        tb *= cols[4]
+        tb *= wob
         tb *= R
     else:
         v = tb.copy()
@@ -2404,20 +2401,29 @@ def _fill_slip_torque(law_id: int, par: np.ndarray, out_mode: np.ndarray, cols: 
         np.exp(tb, out=tb)
         tb *= ms - mc
         tb += mc
-        tb *= cols[4]
+        tb *= wob
         tb *= R
         tb += par[5] * v
-    back = out_mode < 0
     if back.any():
         tb[back] *= -1.0
+    return tb
+
+
+def _fill_slip_torque(law_id: int, par: np.ndarray, out_mode: np.ndarray, cols: np.ndarray) -> None:
+    """``cols[3]`` (T_b) at the slipping grid points: the law's slip torque, vectorised.
+
+    ``cols`` rows 1 and 4 are ω_b [rad/s] and the WOB [N]; ``out_mode`` -1/0/+1 per grid point.
+    """
+    stuck = out_mode == 0
+    if stuck.all():
+        return
+    tb = _slip_torque(law_id, par, cols[1], cols[4], out_mode < 0)
     np.copyto(tb, cols[3], where=stuck)
     cols[3] = tb
 
 
-def _assemble_fast(model, grid, columns, states, events, info_i, info_f, tol, source) -> Result:
-    ev_t, ev_kind, ev_mode, mode0, pk_t, pk_w = events
-    m = model.m
-    evs = [Event(float(tt), EVENT_KINDS[int(kd)]) for tt, kd in zip(ev_t, ev_kind)]
+def _phases(ev_t: np.ndarray, ev_mode: np.ndarray, mode0: int, t_end: float) -> list[Phase]:
+    """Mode intervals covering ``[0, t_end]`` from the events' new modes (as the reference engine's)."""
     phases = []
     t0, mode = 0.0, int(mode0)
     for tt, nm in zip(ev_t, ev_mode):
@@ -2425,7 +2431,16 @@ def _assemble_fast(model, grid, columns, states, events, info_i, info_f, tol, so
         if nm != mode:
             phases.append(Phase(t0, float(tt), MODE_NAMES[mode]))
             t0, mode = float(tt), nm
-    phases.append(Phase(t0, float(grid[-1]), MODE_NAMES[mode]))
+    if not phases or t0 < t_end:
+        phases.append(Phase(t0, float(t_end), MODE_NAMES[mode]))
+    return phases
+
+
+def _assemble_fast(model, grid, columns, states, events, info_i, info_f, tol, source) -> Result:
+    ev_t, ev_kind, ev_mode, mode0, pk_t, pk_w = events
+    m = model.m
+    evs = [Event(float(tt), EVENT_KINDS[int(kd)]) for tt, kd in zip(ev_t, ev_kind)]
+    phases = _phases(ev_t, ev_mode, mode0, float(grid[-1]))
     peaks = [(float(tt), float(ww)) for tt, ww in zip(pk_t, pk_w)]
     meta = {
         "engine": "fast",

@@ -79,9 +79,20 @@ from scipy.integrate._ivp import dop853_coefficients as _dop
 from stickslip.bitrock import BitRockLaw
 from stickslip.errors import SimulationError, StickslipInputError, fail
 from stickslip.model.statespace import Plant
-from stickslip.results import BASE_COLUMNS, Event, Phase, Result
+from stickslip.results import BASE_COLUMNS, Event, Result
 from stickslip.schedule import Schedule
-from stickslip.sim.fast import METRIC_NAMES, _finish_metrics, _law, _metric_point, law_parameters, threads
+from stickslip.sim.fast import (
+    EVENT_KINDS,
+    METRIC_NAMES,
+    _finish_metrics,
+    _initial,
+    _law,
+    _metric_point,
+    _phases,
+    _slip_torque,
+    law_parameters,
+    threads,
+)
 from stickslip.sim.hybrid import DIVERGED, MAX_EVENTS, _output_grid
 from stickslip.sim.inputs import TopDrive, TorqueSchedule
 
@@ -115,8 +126,6 @@ NOISE_BLOCK = 4_000_000
 # kernel status codes (the status column of batch_runs_rk)
 ST_OK, ST_EVENTS_FULL, ST_PEAKS_FULL, ST_STEP, ST_CHATTER, ST_LOOP, ST_DIVERGED, ST_NOISE = 0, 1, 2, 3, 4, 5, 6, 7
 EV_SLIP, EV_STICK, EV_REVERSE = 0, 1, 2
-EVENT_KINDS = ("slip", "stick", "reverse")
-MODE_NAMES = {0: "stick", 1: "slip+", -1: "slip-"}
 
 
 def _tableau() -> np.ndarray:
@@ -1265,17 +1274,6 @@ def _noise(seed: int, count: int) -> np.ndarray:
     return np.random.default_rng(int(seed)).standard_normal(count)
 
 
-def _initial(model: RkModel, top: TopDrive | None, x0) -> np.ndarray:
-    m = model.m
-    x = np.zeros(m) if x0 is None else np.asarray(x0, dtype=float).ravel()
-    if x.size == model.N:
-        return np.ascontiguousarray(x.copy())
-    if x.size != m:
-        raise fail("x0", f"needs m = {m} plant states", x.size)
-    xk = np.zeros(model.k) if top is None else np.asarray(top.initial_state(), dtype=float)
-    return np.ascontiguousarray(np.concatenate([x, xk]))
-
-
 def _raise_status(status: int, t: float) -> None:
     if status == ST_DIVERGED:
         raise SimulationError(
@@ -1294,28 +1292,6 @@ def _raise_status(status: int, t: float) -> None:
 # --------------------------------------------------------------------------- single run -> Result
 
 
-def _slip_torque(law_id: int, par: np.ndarray, omega: np.ndarray, wob: np.ndarray, direction: np.ndarray) -> np.ndarray:
-    """``law.slip_torque`` on arrays [N·m], from the kernel parameters of :func:`law_parameters`."""
-    R, ms, mc = par[0], par[1], par[2]
-    a = np.abs(omega)
-    if law_id == 0:
-        return (mc + (ms - mc) * np.exp(-par[3] * a / par[4])) * wob * R * direction
-    return ((mc + (ms - mc) * np.exp(-((a / par[3]) ** par[4]))) * wob * R + par[5] * a) * direction
-
-
-def _phases(ev_t: np.ndarray, ev_mode: np.ndarray, mode0: int, t_end: float) -> list[Phase]:
-    phases = []
-    t0, mode = 0.0, int(mode0)
-    for tt, nm in zip(ev_t, ev_mode):
-        nm = int(nm)
-        if nm != mode:
-            phases.append(Phase(t0, float(tt), MODE_NAMES[mode]))
-            t0, mode = float(tt), nm
-    if not phases or t0 < t_end:
-        phases.append(Phase(t0, float(t_end), MODE_NAMES[mode]))
-    return phases
-
-
 def _result(model: RkModel, top: TopDrive, law_id: int, par: np.ndarray, wob: Schedule, grid: np.ndarray,
             out_z, out_u, out_mode, ev_t, ev_kind, ev_mode, pk_t, pk_w, info_i) -> Result:
     """A :class:`Result` with the columns, events, phases and peaks of the reference engine."""
@@ -1328,7 +1304,7 @@ def _result(model: RkModel, top: TopDrive, law_id: int, par: np.ndarray, wob: Sc
     wob_t = wob.at(grid).astype(float)
     tb = x @ np.asarray(plant.T1_row, dtype=float)
     if not stuck.all():
-        slip = _slip_torque(law_id, par, x[:, bit], wob_t, np.where(out_mode < 0, -1.0, 1.0))
+        slip = _slip_torque(law_id, par, x[:, bit], wob_t, out_mode < 0)
         tb = np.where(stuck, tb, slip)
     columns = dict(zip(BASE_COLUMNS, (grid, x[:, 0].copy(), x[:, bit].copy(), out_u, tb, wob_t)))
     columns.update(top.columns(grid, xk, x))
