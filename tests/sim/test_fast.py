@@ -236,16 +236,24 @@ def test_batch_metrics_match_result_metrics(open_loop, closed_loop):
     assert out[2, 0] == pytest.approx(stick_slip_metrics(single)["peak_bit_rad_s"], abs=1e-9)
 
 
-@pytest.mark.parametrize("name", ["paper-closed-loop", "pi-stiff", "soft-pi", "paper-open-loop"])
-def test_columns_without_states_match_the_full_states(name):
+@pytest.mark.parametrize(
+    ("name", "law", "wob_step"),
+    [("paper-closed-loop", None, False), ("pi-stiff", None, False), ("soft-pi", None, False),
+     ("paper-open-loop", None, False), ("paper-open-loop", Stribeck(delta=1.5, c_v=50.0), True),
+     ("paper-closed-loop", Stribeck(), True)],
+)
+def test_columns_without_states_match_the_full_states(name, law, wob_step):
     """The columns come from a few output channels; the full states are built only when asked for.
 
     Rebuilt here from the lazily built states with the top drive's own torque() and columns()
-    and the plant's rows, they must agree with the columns returned first.
+    and the plant's rows, they must agree with the columns returned first (also for the Stribeck
+    law's exponent and viscous term, and for a weight-on-bit step inside the run).
     """
     sc = scenario(name)
     p, top = sc.plant(), sc.top_drive()
-    res = simulate_fast(p, sc.law, sc.wob, top, 100.0, x0=sc.initial_state())
+    law = sc.law if law is None else law
+    wob = Schedule.steps([0.0, 37.3], [sc.wob.at(0.0), 1.2 * sc.wob.at(0.0)]) if wob_step else sc.wob
+    res = simulate_fast(p, law, wob, top, 100.0, x0=sc.initial_state())
     assert "states" not in res.__dict__  # not built yet
     x, xk = res.states, res.controller_states
     assert x.shape == (res.t.size, p.m) and xk.shape == (res.t.size, top.n_states)
@@ -256,8 +264,9 @@ def test_columns_without_states_match_the_full_states(name):
     stuck = x[:, p.bit] == 0.0
     assert stuck.any() and not stuck.all()
     np.testing.assert_allclose(res.torque_bit[stuck], x[stuck] @ p.T1_row, rtol=1e-9, atol=1e-6)
-    wob = sc.wob.at(res.t)
-    slip_tb = [sc.law.slip_torque(w_, wb, 1.0 if w_ >= 0 else -1.0) for w_, wb in zip(x[~stuck, p.bit], wob[~stuck])]
+    np.testing.assert_array_equal(res.columns["wob_N"], wob.at(res.t))
+    wob = wob.at(res.t)
+    slip_tb = [law.slip_torque(w_, wb, 1.0 if w_ >= 0 else -1.0) for w_, wb in zip(x[~stuck, p.bit], wob[~stuck])]
     np.testing.assert_allclose(res.torque_bit[~stuck], slip_tb, rtol=1e-9, atol=1e-6)
     expected = top.columns(res.t, xk, x)
     assert list(res.columns)[6:] == list(expected)

@@ -98,6 +98,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit, prange
+from numba import types as nb_types
+from numba.np.linalg import ensure_blas as _ensure_blas
 
 from stickslip.bitrock import BitRockLaw, Karnopp, Stribeck
 from stickslip.errors import StickslipInputError, fail
@@ -1490,18 +1492,37 @@ def _post(out_eta, out_mode, rec_i, gstart, gcount, Y, ystart, WT, a, bit, m, t1
         cols[5, n] = r
 
 
+#: numba's own BLAS entry (``numba_xxgemm`` of its helper library, the one behind ``np.dot``): column-major
+#: GEMM with free leading dimensions, so products land straight in strided output rows.  Called by
+#: symbol name, so the kernels that use it stay cacheable.
+_XXGEMM_SIG = nb_types.intc(nb_types.char, nb_types.char, nb_types.char, nb_types.intp, nb_types.intp,
+                            nb_types.intp, nb_types.voidptr, nb_types.voidptr, nb_types.intp, nb_types.voidptr,
+                            nb_types.intp, nb_types.voidptr, nb_types.voidptr, nb_types.intp)
+_xxgemm = nb_types.ExternalFunction("numba_xxgemm", _XXGEMM_SIG)
+_ensure_blas()
+#: Levels with fewer interior points per step than this are multiplied out in the kernel (a BLAS call
+#: costs more than the few products).
+_GEMM_MIN_CNT = 16
+
+
 @njit(cache=True)
-def _channel_post(out_eta, out_mode, rec_i, gstart, gcount, Ysel, ystart, CWT, a, n_c, r_vals, w_vals, bp_t, grid,
-                  u_r, torque_input, cols):
+def _channel_out(out_eta, out_mode, rec, rec_i, gstart, gcount, bflat, boff, CWT, a, n_c, r_vals, w_vals, bp_t,
+                 grid, u_r, torque_input, law_id, par, gemm_1thread, cols, arg):
     """The output channels on the grid without the full states (see :func:`_channel_matrices`).
 
-    Modal rows the kernel wrote: channels ``= CWT[mode]ᵀ η``; interior points of recorded steps: copied
-    from the products ``Ysel`` (channel-major per step).  Fills ``out_mode`` at the interior points.
-    ``cols`` rows: ω_top, ω_b, T_r, T_b (stuck: T1; NaN while slipping), WOB, r, then the extra channels
-    (channel c >= 4 goes to row c + 2).
+    Modal rows the kernel wrote: channels ``= CWT[mode]ᵀ η``.  Interior points of recorded steps: for
+    each run of consecutive steps of one (mode, level) region and each channel, one BLAS product
+    ``[η0, r, g] @ B_c`` written straight into the channel's row of ``cols`` (leading dimension = the
+    step's output stride; the step-end points in between are the kernel's modal rows).  Runs are cut
+    so that each product stays below ``gemm_1thread`` (single-threaded GEMM); levels with fewer than
+    :data:`_GEMM_MIN_CNT` interior points are multiplied out here.  Fills ``out_mode`` at the interior
+    points.  ``cols`` (C-contiguous) rows: ω_top, ω_b, T_r, T_b (stuck: T1; slipping: see ``arg``),
+    WOB, r, then the extra channels (channel c >= 4 goes to row c + 2).  ``arg`` gets the exponent of
+    the slip-torque law at every point; :func:`_slip_finish` completes ``cols[3]`` after ``exp``.
     """
     n_out = out_mode.shape[0]
     N = out_eta.shape[1]
+    K = rec.shape[1]
     for n in range(n_out):
         md = out_mode[n]
         if md == 99:
@@ -1512,36 +1533,96 @@ def _channel_post(out_eta, out_mode, rec_i, gstart, gcount, Ysel, ystart, CWT, a
             for q in range(N):
                 acc += CWT[s, q, c] * out_eta[n, q]
             cols[c if c < 4 else c + 2, n] = acc
+    ab = np.array([1.0, 0.0])
+    p_ab = ab.ctypes.data
+    p_b = bflat.ctypes.data
+    p_rec = rec.ctypes.data
+    p_cols = cols.ctypes.data
     for grp in range(gcount.shape[0]):
+        cntg = gcount[grp]
+        if cntg == 0:
+            continue
         j = grp % a
         cnt = (1 << (a - j)) - 1
+        stride = cnt + 1
         ncol = cnt * n_c
-        for k in range(gcount[grp]):
-            n = gstart[grp] + k
-            md = rec_i[n, 0]
+        b0 = boff[grp]
+        max_run = max(1, gemm_1thread // (K * cnt))
+        n = gstart[grp]
+        n_end = n + cntg
+        while n < n_end:
             o0 = rec_i[n, 2] + 1
-            y0 = ystart[grp] + k * ncol
-            for c in range(n_c):
-                row = c if c < 4 else c + 2
-                yc = y0 + c * cnt
+            L = 1
+            while n + L < n_end and L < max_run and rec_i[n + L, 2] + 1 == o0 + L * stride:
+                L += 1
+            if cnt >= _GEMM_MIN_CNT:
+                for c in range(n_c):
+                    row = c if c < 4 else c + 2
+                    _xxgemm(100, 78, 78, cnt, L, K, p_ab, p_b + 8 * (b0 + c * cnt), ncol, p_rec + 8 * n * K, K,
+                            p_ab + 8, p_cols + 8 * (row * n_out + o0), stride)
+            else:
+                for l in range(L):
+                    oo = o0 + l * stride
+                    for c in range(n_c):
+                        row = c if c < 4 else c + 2
+                        for i in range(cnt):
+                            acc = 0.0
+                            for k in range(K):
+                                acc += rec[n + l, k] * bflat[b0 + k * ncol + c * cnt + i]
+                            cols[row, oo + i] = acc
+            for l in range(L):
+                md = rec_i[n + l, 0]
+                oo = o0 + l * stride
                 for i in range(cnt):
-                    cols[row, o0 + i] = Ysel[yc + i]
-            for i in range(cnt):
-                out_mode[o0 + i] = md
+                    out_mode[oo + i] = md
+            n += L
+    # piecewise-constant inputs, segment by segment of the schedules
     ib = 0
     nb = bp_t.shape[0]
-    for n in range(n_out):
-        t = grid[n]
-        while ib < nb and bp_t[ib] <= t:
+    n = 0
+    while n < n_out:
+        while ib < nb and bp_t[ib] <= grid[n]:
             ib += 1
+        n2 = n + 1
+        if ib < nb:
+            while n2 < n_out and grid[n2] < bp_t[ib]:
+                n2 += 1
+        else:
+            n2 = n_out
         r = r_vals[ib]
+        w = w_vals[ib]
+        ur = u_r * r
+        for q in range(n, n2):
+            cols[4, q] = w
+            cols[5, q] = r
+            cols[2, q] = r if torque_input else cols[2, q] + ur
+        n = n2
+    # the bit is held at exactly 0 while stuck; the exponent of the slip law (0 there)
+    for n in range(n_out):
         if out_mode[n] == 0:
             cols[1, n] = 0.0
-        else:
-            cols[3, n] = np.nan  # slipping: the law's torque, vectorised by the caller
-        cols[2, n] = r if torque_input else cols[2, n] + u_r * r
-        cols[4, n] = w_vals[ib]
-        cols[5, n] = r
+    if law_id == 0:
+        c0 = -par[3] / par[4]
+        for n in range(n_out):
+            arg[n] = abs(cols[1, n]) * c0
+    else:
+        for n in range(n_out):
+            arg[n] = -((abs(cols[1, n]) / par[3]) ** par[4])
+
+
+@njit(cache=True)
+def _slip_finish(law_id, par, out_mode, cols, e):
+    """``cols[3]`` (T_b) at the slipping points from ``e = exp(arg)`` of :func:`_channel_out` (as
+    :func:`_slip_torque`)."""
+    R, ms, mc = par[0], par[1], par[2]
+    for n in range(out_mode.shape[0]):
+        md = out_mode[n]
+        if md == 0:
+            continue
+        tb = (e[n] * (ms - mc) + mc) * cols[4, n] * R
+        if law_id != 0:
+            tb += par[5] * abs(cols[1, n])
+        cols[3, n] = -tb if md < 0 else tb
 
 
 @njit(cache=True)
@@ -2242,8 +2323,9 @@ def _linear_columns(model: FastModel, top: TopDrive):
 
 
 def _channel_matrices(model: FastModel, extra: list[np.ndarray]):
-    """Per mode: ``CWT`` (N, n_c) maps a modal row to the channels; ``bigsel`` the interior table of the
-    channels, channel-major per step (cached on the model).
+    """Per mode: ``CWT`` (N, n_c) maps a modal row to the channels; ``bflat`` holds the interior table of
+    the channels per (mode, level) region as contiguous ``K × cnt·n_c`` blocks (channel-major per step)
+    starting at ``boff[region]`` (cached on the model).
 
     Channels: ω_top, ω_b, ``u_row · z``, ``T1_row · z``, then the extra rows; in the stick mode the bit
     speed column is zeroed (the bit is held at exactly 0).
@@ -2262,8 +2344,10 @@ def _channel_matrices(model: FastModel, extra: list[np.ndarray]):
         return hit
     n_c = C.shape[0]
     W, big, a = model.arrays["W"], model.big(), model.a
+    K = big.shape[2]
     CWT = np.zeros((2, model.N, n_c))
-    bigsel = np.zeros((2, a, big.shape[2], ((1 << a) - 1) * n_c))
+    boff = np.zeros(max(2 * a, 1), dtype=np.int64)
+    blocks = []
     for s_ in range(2):
         Cs = C.copy()
         if s_ == 0:
@@ -2271,9 +2355,13 @@ def _channel_matrices(model: FastModel, extra: list[np.ndarray]):
         CWT[s_] = (Cs @ W[s_]).T
         for j in range(a):
             cnt = (1 << (a - j)) - 1
-            blk = big[s_, j, :, : cnt * model.N].reshape(big.shape[2], cnt, model.N) @ Cs.T  # (K, cnt, n_c)
-            bigsel[s_, j, :, : cnt * n_c] = blk.transpose(0, 2, 1).reshape(big.shape[2], n_c * cnt)
-    cache[key] = (CWT, bigsel)
+            blk = big[s_, j, :, : cnt * model.N].reshape(K, cnt, model.N) @ Cs.T  # (K, cnt, n_c)
+            boff[s_ * a + j] = sum(b.size for b in blocks)
+            blocks.append(blk.transpose(0, 2, 1).reshape(-1))
+    bflat = np.concatenate(blocks) if blocks else np.zeros(1)
+    for arr in (CWT, boff, bflat):
+        arr.flags.writeable = False
+    cache[key] = (CWT, bflat, boff)
     return cache[key]
 
 
@@ -2282,9 +2370,8 @@ def _channels(model, top, lin, out_eta, out_mode, rec, rec_i, gstart, gcount, ru
     law_id, par, grid, bp_t, r_vals, w_vals = runs
     n_out = grid.size
     extra = [row for _, kind, row in lin if kind == "row"]
-    CWT, bigsel = _channel_matrices(model, extra)
+    CWT, bflat, boff = _channel_matrices(model, extra)
     n_c = CWT.shape[2]
-    Ysel, ystart = _interior(model, rec, gstart, gcount, bigsel, n_c, name="Ysel")
     # what the lazy source needs, copied out of the reusable work buffers before they are overwritten
     mode0 = out_mode.copy()
     direct = np.flatnonzero(mode0 != _UNWRITTEN)
@@ -2296,9 +2383,11 @@ def _channels(model, top, lin, out_eta, out_mode, rec, rec_i, gstart, gcount, ru
     gstart_c = np.zeros_like(gcount_c)
     _compact(rec, rec_i, gstart, gcount, rec_c, rec_i_c, gstart_c)
     cols = np.empty((2 + n_c, n_out))
-    _channel_post(out_eta, out_mode, rec_i, gstart, gcount, Ysel, ystart, CWT, model.a, n_c, r_vals, w_vals, bp_t,
-                  grid, model.u_r, model.kind == "torque", cols)
-    _fill_slip_torque(law_id, par, out_mode, cols)
+    arg = np.empty(n_out)
+    _channel_out(out_eta, out_mode, rec, rec_i, gstart, gcount, bflat, boff, CWT, model.a, n_c, r_vals, w_vals,
+                 bp_t, grid, model.u_r, model.kind == "torque", law_id, par, _GEMM_1THREAD, cols, arg)
+    np.exp(arg, out=arg)
+    _slip_finish(law_id, par, out_mode, cols, arg)
     columns = dict(zip(BASE_COLUMNS, (grid, cols[0], cols[1], cols[2], cols[3], cols[4])))
     e = 6
     for name, kind, _ in lin:
