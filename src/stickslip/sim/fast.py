@@ -2155,8 +2155,8 @@ def _scratch(model: FastModel):
 
 
 @functools.lru_cache(maxsize=64)
-def _regions(a: int, n_out: int, use_rec: bool) -> tuple[np.ndarray, np.ndarray]:
-    """Capacity and start of each (mode, level) region of the step records (read-only)."""
+def _regions(a: int, n_out: int, use_rec: bool) -> tuple[np.ndarray, np.ndarray, int]:
+    """Capacity and start of each (mode, level) region of the step records (read-only), and the total."""
     if use_rec:
         # a level-j step covers 2^(a-j) output intervals
         gcap = np.tile(n_out // (1 << (a - np.arange(a))) + 2, 2).astype(np.int64)
@@ -2166,7 +2166,7 @@ def _regions(a: int, n_out: int, use_rec: bool) -> tuple[np.ndarray, np.ndarray]
     gstart[1:] = np.cumsum(gcap)[:-1]
     gcap.flags.writeable = False
     gstart.flags.writeable = False
-    return gcap, gstart
+    return gcap, gstart, max(int(gcap.sum()), 1)
 
 
 # --------------------------------------------------------------------------- single run -> Result
@@ -2234,23 +2234,18 @@ def simulate_fast(
     # models) the few direct rows are written into the returned state array and converted in place;
     # otherwise every row is a modal row, converted with BLAS
     small = use_rec
-    lin = _linear_columns(model, top) if small else None
+    chan = _channel_set(model, top) if small else None
+    lin = None if chan is None else chan[0]
     lazy = lin is not None
     states = None if lazy else np.empty((n_out, N))
-    out_eta = states if small and not lazy else _work("out_eta", (n_out, N), np.float64)
     out_mode = np.full(n_out, _UNWRITTEN, dtype=np.int8)
-    gcap, gstart = _regions(model.a, n_out, use_rec)
+    gcap, gstart, n_rec_max = _regions(model.a, n_out, use_rec)
     gcount = np.zeros_like(gcap)
-    n_rec_max = max(int(gcap.sum()), 1)
-    rec = _work("rec", (n_rec_max, N + 1 + NU), np.float64)
-    rec_i = _work("rec_i", (n_rec_max, 3), np.int64)
     cap = 256
     while True:
-        ev_t = _work("ev_t", (cap,), np.float64)
-        ev_kind = _work("ev_kind", (cap,), np.int8)
-        ev_mode = _work("ev_mode", (cap,), np.int8)
-        pk_t = _work("pk_t", (cap,), np.float64)
-        pk_w = _work("pk_w", (cap,), np.float64)
+        out_eta, rec, rec_i, ev_t, ev_kind, ev_mode, pk_t, pk_w = _run_buffers(N, n_out, n_rec_max, cap)
+        if not lazy and small:
+            out_eta = states
         info_i = np.zeros(10, dtype=np.int64)
         info_f = np.zeros(4)
         _run(*model.kernel_args(), *_scratch(model), *_CONST_ARGS, model.h, model.J, model.a,
@@ -2270,7 +2265,7 @@ def simulate_fast(
               pk_w[:n_pk].copy())
     runs = (law_id, par, grid, bp_t, r_vals, w_vals)
     if lazy:
-        columns, source = _channels(model, top, lin, out_eta, out_mode, rec, rec_i, gstart, gcount, runs)
+        columns, source = _channels(model, chan, out_eta, out_mode, rec, rec_i, gstart, gcount, runs)
         return _assemble_fast(model, grid, columns, None, events, info_i, info_f, tol, source)
     cols = np.empty((6, n_out))
     A = model.arrays
@@ -2365,12 +2360,42 @@ def _channel_matrices(model: FastModel, extra: list[np.ndarray]):
     return cache[key]
 
 
-def _channels(model, top, lin, out_eta, out_mode, rec, rec_i, gstart, gcount, runs):
+def _channel_set(model: FastModel, top: TopDrive):
+    """``(lin, CWT, bflat, boff)`` of :func:`_linear_columns` and :func:`_channel_matrices` for this top
+    drive, cached on the model by the top drive's identity; ``None`` when the full states are needed."""
+    cache = model.arrays.setdefault("channel_sets", OrderedDict())
+    hit = cache.get(id(top))
+    if hit is not None and hit[0] is top:
+        return hit[1]
+    lin = _linear_columns(model, top)
+    out = None
+    if lin is not None:
+        out = (lin, *_channel_matrices(model, [row for _, kind, row in lin if kind == "row"]))
+    cache[id(top)] = (top, out)  # holds the top drive: its id is not reused while cached
+    while len(cache) > 16:
+        cache.popitem(last=False)
+    return out
+
+
+def _run_buffers(N: int, n_out: int, n_rec: int, cap: int) -> tuple:
+    """Reusable per-thread outputs of a recorded kernel run: modal rows, step records, events, peaks."""
+    cache = _TLS.__dict__.setdefault("run_buffers", OrderedDict())
+    key = (N, n_out, n_rec, cap)
+    hit = cache.get(key)
+    if hit is None:
+        hit = cache[key] = (np.empty((n_out, N)), np.empty((n_rec, N + 1 + NU)), np.empty((n_rec, 3), np.int64),
+                            np.empty(cap), np.empty(cap, np.int8), np.empty(cap, np.int8), np.empty(cap),
+                            np.empty(cap))
+        while len(cache) > 4:
+            cache.popitem(last=False)
+    return hit
+
+
+def _channels(model, chan, out_eta, out_mode, rec, rec_i, gstart, gcount, runs):
     """The columns from the output channels alone; the full states are left to a lazy source."""
     law_id, par, grid, bp_t, r_vals, w_vals = runs
     n_out = grid.size
-    extra = [row for _, kind, row in lin if kind == "row"]
-    CWT, bflat, boff = _channel_matrices(model, extra)
+    lin, CWT, bflat, boff = chan
     n_c = CWT.shape[2]
     # what the lazy source needs, copied out of the reusable work buffers before they are overwritten
     mode0 = out_mode.copy()
