@@ -272,3 +272,36 @@ def test_columns_without_states_match_the_full_states(name, law, wob_step):
     assert list(res.columns)[6:] == list(expected)
     for key, col in expected.items():
         np.testing.assert_allclose(res.columns[key], col, rtol=1e-9, atol=1e-9, equal_nan=True)
+
+
+@pytest.mark.parametrize("controlled", [False, True])
+def test_large_model_columns_and_lazy_states(controlled):
+    """Closed loops too large for the interior tables (every grid row a modal row) give the reference
+    engine's columns; their full states, built on first access, agree with the columns."""
+    from stickslip.control import design_lqr, kalman_observer
+
+    p = plant(preset("paper", n_pipe=9))  # n = 12: 23 plant states
+    if controlled:
+        im = InternalModel.step()
+        Q = np.ones(p.m + 1)
+        Q[p.bit], Q[-1] = 10.0, 1000.0
+        top = ObserverTrackingController(p, design_lqr(p, im, Q, 1e-3), kalman_observer(p, [1e6, 1e6], 1e-4), im,
+                                         Schedule.constant(12.0))
+    else:
+        top = TorqueSchedule(Schedule.constant(10.1e3))
+    assert not prepare_fast(p, top, 0.01).arrays["big_fits"]
+    wob = Schedule.steps([0.0, 50.0], [97347.0, 110e3])
+    res = simulate_fast(p, Karnopp(), wob, top, 60.0)
+    ref = simulate_hybrid(p, Karnopp(), wob, top, 60.0, rtol=1e-10, atol=1e-10)
+    assert [e.kind for e in res.events] == [e.kind for e in ref.events]
+    for key in ("omega_top_rad_s", "omega_bit_rad_s", "torque_top_Nm", "torque_bit_Nm", "wob_N"):
+        np.testing.assert_allclose(res.columns[key], ref.columns[key], rtol=0,
+                                   atol=1e-5 * max(1.0, np.abs(ref.columns[key]).max()), err_msg=key)
+    assert "states" not in res.__dict__
+    x, xk = res.states, res.controller_states
+    np.testing.assert_allclose(res.omega_bit, x[:, p.bit], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(res.omega_top, x[:, 0], rtol=0, atol=1e-9)
+    u = np.array([top.torque(tt, xk[i], x[i]) for i, tt in enumerate(res.t)])
+    np.testing.assert_allclose(res.torque_top, u, rtol=1e-9, atol=1e-6)
+    for key, col in top.columns(res.t, xk, x).items():
+        np.testing.assert_allclose(res.columns[key], col, rtol=1e-9, atol=1e-9, equal_nan=True)

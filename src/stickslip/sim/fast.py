@@ -1507,10 +1507,11 @@ _GEMM_MIN_CNT = 16
 
 @njit(cache=True)
 def _channel_out(out_eta, out_mode, rec, rec_i, gstart, gcount, bflat, boff, CWT, a, n_c, r_vals, w_vals, bp_t,
-                 grid, u_r, torque_input, law_id, par, gemm_1thread, cols, arg):
+                 grid, u_r, torque_input, law_id, par, gemm_1thread, direct_done, cols, arg):
     """The output channels on the grid without the full states (see :func:`_channel_matrices`).
 
-    Modal rows the kernel wrote: channels ``= CWT[mode]ᵀ η``.  Interior points of recorded steps: for
+    Modal rows the kernel wrote: channels ``= CWT[mode]ᵀ η`` (unless ``direct_done``: the caller
+    filled them, by BLAS, for large models where every row is a modal row).  Interior points of recorded steps: for
     each run of consecutive steps of one (mode, level) region and each channel, one BLAS product
     ``[η0, r, g] @ B_c`` written straight into the channel's row of ``cols`` (leading dimension = the
     step's output stride; the step-end points in between are the kernel's modal rows).  Runs are cut
@@ -1523,7 +1524,7 @@ def _channel_out(out_eta, out_mode, rec, rec_i, gstart, gcount, bflat, boff, CWT
     n_out = out_mode.shape[0]
     N = out_eta.shape[1]
     K = rec.shape[1]
-    for n in range(n_out):
+    for n in range(0 if direct_done else n_out):
         md = out_mode[n]
         if md == 99:
             continue
@@ -2234,9 +2235,8 @@ def simulate_fast(
     # models) the few direct rows are written into the returned state array and converted in place;
     # otherwise every row is a modal row, converted with BLAS
     small = use_rec
-    chan = _channel_set(model, top) if small else None
-    lin = None if chan is None else chan[0]
-    lazy = lin is not None
+    chan = _channel_set(model, top)
+    lazy = chan is not None
     states = None if lazy else np.empty((n_out, N))
     out_mode = np.full(n_out, _UNWRITTEN, dtype=np.int8)
     gcap, gstart, n_rec_max = _regions(model.a, n_out, use_rec)
@@ -2246,6 +2246,9 @@ def simulate_fast(
         out_eta, rec, rec_i, ev_t, ev_kind, ev_mode, pk_t, pk_w = _run_buffers(N, n_out, n_rec_max, cap)
         if not lazy and small:
             out_eta = states
+        elif not small:
+            # every grid row is a modal row: a fresh array the lazy state source keeps (no copy)
+            out_eta = states if not lazy else np.empty((n_out, N))
         info_i = np.zeros(10, dtype=np.int64)
         info_f = np.zeros(4)
         _run(*model.kernel_args(), *_scratch(model), *_CONST_ARGS, model.h, model.J, model.a,
@@ -2268,19 +2271,28 @@ def simulate_fast(
         columns, source = _channels(model, chan, out_eta, out_mode, rec, rec_i, gstart, gcount, runs)
         return _assemble_fast(model, grid, columns, None, events, info_i, info_f, tol, source)
     cols = np.empty((6, n_out))
-    A = model.arrays
     direct_done = not small
     if direct_done:
-        # large model: z = W η with BLAS, one product per run of rows in the same mode
-        stick = out_mode == 0
-        cuts = np.concatenate([[0], np.flatnonzero(np.diff(stick)) + 1, [n_out]])
-        for c0, c1 in zip(cuts[:-1], cuts[1:]):
-            np.matmul(out_eta[c0:c1], A["WT"][0 if stick[c0] else 1], out=states[c0:c1])
+        _modal_to_states(model, out_eta, _mode_runs(out_mode), states)
     _full_states(model, out_eta, out_mode, rec, rec_i, gstart, gcount, runs, states, cols, direct_done)
     m = model.m
     columns = dict(zip(BASE_COLUMNS, (grid, cols[0], cols[1], cols[2], cols[3], cols[4])))
     columns.update(top.columns(grid, states[:, m:], states[:, :m]))
     return _assemble_fast(model, grid, columns, states, events, info_i, info_f, tol, None)
+
+
+def _mode_runs(out_mode: np.ndarray) -> list[tuple[int, int, int]]:
+    """``(start, end, table)`` of the runs of grid rows in one mode (table 0 stuck, 1 slipping)."""
+    stick = out_mode == 0
+    cuts = np.concatenate([[0], np.flatnonzero(np.diff(stick)) + 1, [out_mode.size]])
+    return [(int(c0), int(c1), 0 if stick[c0] else 1) for c0, c1 in zip(cuts[:-1], cuts[1:])]
+
+
+def _modal_to_states(model: FastModel, out_eta: np.ndarray, mode_runs, states: np.ndarray) -> None:
+    """``z = W η`` for grid rows that are all modal rows (large models): one BLAS product per mode run."""
+    WT = model.arrays["WT"]
+    for c0, c1, s_ in mode_runs:
+        np.matmul(out_eta[c0:c1], WT[s_], out=states[c0:c1])
 
 
 def _full_states(model, out_eta, out_mode, rec, rec_i, gstart, gcount, runs, states, cols, direct_done) -> None:
@@ -2302,7 +2314,7 @@ def _linear_columns(model: FastModel, top: TopDrive):
     if model.kind == "torque":
         return [] if isinstance(top, TorqueSchedule) else None
     spec = getattr(top, "linear_columns", None)
-    if spec is None or not model.arrays["big_fits"]:
+    if spec is None:
         return None
     out = []
     for name, value in spec().items():
@@ -2338,8 +2350,9 @@ def _channel_matrices(model: FastModel, extra: list[np.ndarray]):
     if hit is not None:
         return hit
     n_c = C.shape[0]
-    W, big, a = model.arrays["W"], model.big(), model.a
-    K = big.shape[2]
+    W, big = model.arrays["W"], model.big()
+    a = model.a if big is not None else 0  # no interior tables: every grid row is a modal row
+    K = model.N + 1 + NU
     CWT = np.zeros((2, model.N, n_c))
     boff = np.zeros(max(2 * a, 1), dtype=np.int64)
     blocks = []
@@ -2397,20 +2410,30 @@ def _channels(model, chan, out_eta, out_mode, rec, rec_i, gstart, gcount, runs):
     n_out = grid.size
     lin, CWT, bflat, boff = chan
     n_c = CWT.shape[2]
-    # what the lazy source needs, copied out of the reusable work buffers before they are overwritten
-    mode0 = out_mode.copy()
-    direct = np.flatnonzero(mode0 != _UNWRITTEN)
-    rows = out_eta[direct]
-    n_used = int(gcount.sum())
-    rec_c = np.empty((n_used, rec.shape[1]))
-    rec_i_c = np.empty((n_used, rec_i.shape[1]), np.int64)
-    gcount_c = gcount.copy()
-    gstart_c = np.zeros_like(gcount_c)
-    _compact(rec, rec_i, gstart, gcount, rec_c, rec_i_c, gstart_c)
     cols = np.empty((2 + n_c, n_out))
+    direct_only = not model.arrays["big_fits"]
+    if direct_only:
+        # every grid row is a modal row, in a fresh array the source keeps: channels by BLAS per run of rows
+        # in one mode (no step records)
+        mode_runs = _mode_runs(out_mode)
+        for c0, c1, s_ in mode_runs:
+            ch = out_eta[c0:c1] @ CWT[s_]
+            cols[:4, c0:c1] = ch[:, :4].T
+            cols[6:, c0:c1] = ch[:, 4:].T
+    else:
+        # what the lazy source needs, copied out of the reusable work buffers before they are overwritten
+        mode0 = out_mode.copy()
+        direct = np.flatnonzero(mode0 != _UNWRITTEN)
+        rows = out_eta[direct]
+        n_used = int(gcount.sum())
+        rec_c = np.empty((n_used, rec.shape[1]))
+        rec_i_c = np.empty((n_used, rec_i.shape[1]), np.int64)
+        gcount_c = gcount.copy()
+        gstart_c = np.zeros_like(gcount_c)
+        _compact(rec, rec_i, gstart, gcount, rec_c, rec_i_c, gstart_c)
     arg = np.empty(n_out)
     _channel_out(out_eta, out_mode, rec, rec_i, gstart, gcount, bflat, boff, CWT, model.a, n_c, r_vals, w_vals,
-                 bp_t, grid, model.u_r, model.kind == "torque", law_id, par, _GEMM_1THREAD, cols, arg)
+                 bp_t, grid, model.u_r, model.kind == "torque", law_id, par, _GEMM_1THREAD, direct_only, cols, arg)
     np.exp(arg, out=arg)
     _slip_finish(law_id, par, out_mode, cols, arg)
     columns = dict(zip(BASE_COLUMNS, (grid, cols[0], cols[1], cols[2], cols[3], cols[4])))
@@ -2426,9 +2449,14 @@ def _channels(model, chan, out_eta, out_mode, rec, rec_i, gstart, gcount, runs):
 
     def source():
         states = np.empty((n_out, model.N))
-        states[direct] = rows
-        _full_states(model, states, mode0.copy(), rec_c, rec_i_c, gstart_c, gcount_c, runs, states,
-                     np.empty((6, n_out)), False)
+        if direct_only:
+            _modal_to_states(model, out_eta, mode_runs, states)
+            _full_states(model, out_eta, out_mode.copy(), rec[:0], rec_i[:0], gstart, np.zeros_like(gcount), runs,
+                         states, np.empty((6, n_out)), True)
+        else:
+            states[direct] = rows
+            _full_states(model, states, mode0.copy(), rec_c, rec_i_c, gstart_c, gcount_c, runs, states,
+                         np.empty((6, n_out)), False)
         return states[:, : model.m], states[:, model.m :]
 
     return columns, source
