@@ -744,7 +744,7 @@ def _kappa_level(H0, J, law_id, par, w, d, y0, cbd, kappa_max):
 @njit(cache=True)
 def _run(
     lam, nr_arr, im_idx, Wm, Winv, beta_r, beta_d, chat_w, chat_T, chat_u, u_r, t1row, bit, cby,
-    Rt, rhot, Wgt, Eend, Prend, Pdend, Eint, Print, Pdint, int_start,
+    Rt, rhot, Wgt, Eend, Prend, Pdend, Eint, Print, Pdint, int_start, Cint,
     Rs, rhos, Wgs, Es, Prs, Pds,
     evalu, lval, lmon, fact, invfact, hinv, tn, tchk,
     H0, J, a,
@@ -1168,6 +1168,28 @@ def _run(
                 rec_i[n_r, 1] = j
                 rec_i[n_r, 2] = tick // q_out
                 n_rec += 1
+            elif regular and j < a and not record:
+                # interior output points of a long aligned step, for the metrics: the bit speed and the top
+                # torque straight from the step's start state through their channel tables
+                cnt = (1 << (a - j)) - 1
+                o0 = tick // q_out
+                for i in range(cnt):
+                    ii = int_start[j] + i
+                    cw = Cint[s, ii, 0]
+                    cu = Cint[s, ii, 1]
+                    uu = (u_r + cu[N].real) * r
+                    for k in range(nr):
+                        uu += (cu[k] * xi[k]).real
+                    om = 0.0
+                    if mode != 0:
+                        om = cw[N].real * r
+                        for k in range(nr):
+                            om += (cw[k] * xi[k]).real
+                        for q in range(nu):
+                            om += cw[N + 1 + q].real * g[q]
+                            uu += cu[N + 1 + q].real * g[q]
+                    oi = o0 + 1 + i
+                    _metric_point(oi * (q_out * HJ), om, uu, r, T_end, settle_end, has_ref, acc)
             elif regular and j < a:
                 # interior output points of a long aligned step: the step's own exact propagation
                 cnt = (1 << (a - j)) - 1
@@ -1351,7 +1373,7 @@ def _run(
 @njit(cache=True)
 def _batch_one(
     i, lam, nr_arr, im_idx, Wm, Winv, beta_r, beta_d, chat_w, chat_T, chat_u, u_r, t1row, bit, cby,
-    Rt, rhot, Wgt, Eend, Prend, Pdend, Eint, Print, Pdint, int_start,
+    Rt, rhot, Wgt, Eend, Prend, Pdend, Eint, Print, Pdint, int_start, Cint,
     evalu, lval, lmon, fact, invfact, hinv, tn, tchk,
     H0, J, a,
     law_ids, pars, bp_t, bp_tick, r_vals, w_vals, n_bp, T_ends, T_end_ticks, z0s, n_outs, tol, kappa_max, has_ref,
@@ -1390,7 +1412,7 @@ def _batch_one(
     par_i = pars[i].copy()
     z0_i = z0s[i].copy()
     _run(lam, nr_arr, im_idx, Wm, Winv, beta_r, beta_d, chat_w, chat_T, chat_u, u_r, t1row, bit, cby,
-         Rt, rhot, Wgt, Eend, Prend, Pdend, Eint, Print, Pdint, int_start,
+         Rt, rhot, Wgt, Eend, Prend, Pdend, Eint, Print, Pdint, int_start, Cint,
          Rs, rhos, Wgs, Es, Prs, Pds,
          evalu, lval, lmon, fact, invfact, hinv, tn, tchk, H0, J, a,
          law_ids[i], par_i, bpt, bpk, rv, wv,
@@ -1409,14 +1431,14 @@ def _batch_one(
 @njit(cache=True, parallel=True)
 def _batch_parallel(
     lam, nr_arr, im_idx, Wm, Winv, beta_r, beta_d, chat_w, chat_T, chat_u, u_r, t1row, bit, cby,
-    Rt, rhot, Wgt, Eend, Prend, Pdend, Eint, Print, Pdint, int_start, evalu, lval, lmon, fact, invfact, hinv, tn,
+    Rt, rhot, Wgt, Eend, Prend, Pdend, Eint, Print, Pdint, int_start, Cint, evalu, lval, lmon, fact, invfact, hinv, tn,
     tchk, H0, J, a, law_ids, pars, bp_t, bp_tick, r_vals, w_vals, n_bp, T_ends, T_end_ticks, z0s, n_outs, tol,
     kappa_max, has_ref, settle_ends, out, info,
 ):
     """Metrics of many runs sharing one model, spread over the cores (prange)."""
     for i in prange(pars.shape[0]):
         _batch_one(i, lam, nr_arr, im_idx, Wm, Winv, beta_r, beta_d, chat_w, chat_T, chat_u, u_r, t1row, bit, cby,
-                   Rt, rhot, Wgt, Eend, Prend, Pdend, Eint, Print, Pdint, int_start, evalu, lval, lmon, fact,
+                   Rt, rhot, Wgt, Eend, Prend, Pdend, Eint, Print, Pdint, int_start, Cint, evalu, lval, lmon, fact,
                    invfact, hinv, tn, tchk, H0, J, a, law_ids, pars, bp_t, bp_tick, r_vals, w_vals, n_bp, T_ends,
                    T_end_ticks, z0s, n_outs, tol, kappa_max, has_ref, settle_ends, out, info)
 
@@ -1850,7 +1872,7 @@ class FastModel:
         return (A["lam"], A["nr"], A["im_idx"], A["W"], A["Winv"], A["beta_r"], A["beta_d"], A["chat_w"],
                 A["chat_T"], A["chat_u"], self.u_r, A["t1row"], self.plant.bit, A["cby"],
                 A["Rt"], A["rhot"], A["Wgt"], A["Eend"], A["Prend"], A["Pdend"], A["Eint"], A["Print"], A["Pdint"],
-                A["int_start"])
+                A["int_start"], A["Cint"])
 
 
 _CONST_ARGS = (EVAL_U, LVAL, LMON, FACT, INVFACT, HINV, TN, TCHK)
@@ -2015,10 +2037,11 @@ def _prepare(plant: Plant, top: TopDrive, dt_out: float, h: float | None) -> Fas
     Pdint = np.zeros((2, max(n_int, 1), NU, N), complex)
     _build_tables(lam, beta_r, beta_d, chat_y, cby, nr, H0, J, EVAL_U, LVAL, LMON, FACT, INVFACT,
                   Rt, rhot, Wgt, Eend, Prend, Pdend, a, int_start, Eint, Print, Pdint)
+    Cint = _metric_channels(chat_w, chat_u, Eint, Print, Pdint)
     big_fits = a > 0 and 2 * a * ((1 << a) - 1) * N * (N + 1 + NU) * 8 <= BIG_BYTES_MAX
     arrays = dict(big_fits=big_fits, lam=lam, nr=nr, im_idx=im_idx, W=W, WT=np.ascontiguousarray(W.transpose(0, 2, 1)), Winv=Winv, beta_r=beta_r, beta_d=beta_d, chat_w=chat_w,
                   chat_T=chat_T, chat_u=chat_u, t1row=t1row, cby=cby, Rt=Rt, rhot=rhot, Wgt=Wgt, Eend=Eend,
-                  Prend=Prend, Pdend=Pdend, Eint=Eint, Print=Print, Pdint=Pdint, int_start=int_start)
+                  Prend=Prend, Pdend=Pdend, Eint=Eint, Print=Print, Pdint=Pdint, int_start=int_start, Cint=Cint)
     info = {
         "eigvec_cond": [mods[0].cond, mods[1].cond],
         "modal_residual": [mods[0].residual, mods[1].residual],
@@ -2033,6 +2056,22 @@ def _prepare(plant: Plant, top: TopDrive, dt_out: float, h: float | None) -> Fas
 
 
 # --------------------------------------------------------------------------- run parameters
+
+
+def _metric_channels(chat_w, chat_u, Eint, Print, Pdint) -> np.ndarray:
+    """Interior-point tables of the two metric channels (bit speed, top torque without ``u_r r``).
+
+    ``C[s, i, c, :N]`` multiplies the modal start state (complex, real part taken), ``C[s, i, c, N]``
+    the input r and ``C[s, i, c, N + 1 + q]`` the friction node value g_q — the same sums as
+    propagating all N modes to interior point i and applying the channel row, for O(N) per point.
+    """
+    n_s, n_int, N = Eint.shape
+    C = np.zeros((n_s, n_int, 2, N + 1 + NU), complex)
+    for c, chat in enumerate((chat_w, chat_u)):
+        C[:, :, c, :N] = chat[:, None, :] * Eint
+        C[:, :, c, N] = np.einsum("sk,sik->si", chat, Print).real
+        C[:, :, c, N + 1 :] = np.einsum("sk,siqk->siq", chat, Pdint).real
+    return C
 
 
 def law_parameters(law: BitRockLaw) -> tuple[int, np.ndarray]:
