@@ -75,15 +75,21 @@ neither compiled engine knows.
 
 *Output.*  A single run returns the columns (ω_top, ω_b, T_r, T_b, WOB and the
 controller's linear columns such as the estimated bit speed) from a few output
-channels: at the interior points of the recorded steps one matrix product per
-(mode, level) maps ``[η0, r, g]`` straight to the channels.  The full state
+channels: at the interior points of the recorded steps one BLAS product per
+run of consecutive equal steps and channel maps ``[η0, r, g]`` straight into
+the channel's column (numba's GEMM with the step's output stride as leading
+dimension).  Large closed loops, whose interior tables would not fit, write a
+modal row at every grid point and take the channels from them.  The full state
 arrays (``Result.states``, ``controller_states``) are built from the same
-records on first access.
+records on first access.  Batches need only the metrics: their kernel evaluates
+two channels (bit speed, top torque) at the interior points from per-point
+channel tables, O(N) per point.
 
 Speed (2-core VM, numba cache warm, model cached): the paper's closed loop,
-100 s on a 0.01 s grid, ≈0.5 ms (kernel ≈0.17 ms, 127 steps) with bit-speed
-error ≈3e-8 rad/s against a 1e-11-tolerance reference; see
-``benchmarks/bench_single.py`` and ``benchmarks/bench_size.py``.
+100 s on a 0.01 s grid, ≈0.35 ms (kernel ≈0.16 ms, 127 steps) with bit-speed
+error ≈3e-8 rad/s against a 1e-11-tolerance reference; ≈0.36 ms per run in a
+batch (metrics only, one core); see ``benchmarks/bench_single.py``,
+``benchmarks/bench_batch.py`` and ``benchmarks/bench_size.py``.
 """
 
 from __future__ import annotations
