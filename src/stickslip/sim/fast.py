@@ -737,6 +737,17 @@ def _emit(t, oi, xi, nr, imi, mode, chat_w_s, chat_u_s, u_r, r, record, out_eta,
 
 
 @njit(cache=True)
+def _push_event(n_ev, t, kind, new_mode, ev_t, ev_kind, ev_mode):
+    """Store event ``n_ev`` (time [s], kind, new mode); False when the event arrays are full."""
+    if n_ev >= ev_t.shape[0]:
+        return False
+    ev_t[n_ev] = t
+    ev_kind[n_ev] = kind
+    ev_mode[n_ev] = new_mode
+    return True
+
+
+@njit(cache=True)
 def _kappa_level(H0, J, law_id, par, w, d, y0, cbd, kappa_max):
     """Finest level the nonlinear stiffness τ |∂T_b/∂ω| |b_d| <= kappa_max asks for."""
     G0, dG0 = _law(law_id, par, w, d, y0)
@@ -1293,11 +1304,7 @@ def _run(
                     break
                 ev_recent[n_ev % MAX_EVENTS_PER_STEP] = t
                 if record:
-                    if n_ev < ev_t.shape[0]:
-                        ev_t[n_ev] = t
-                        ev_kind[n_ev] = kind
-                        ev_mode[n_ev] = new_mode
-                    else:
+                    if not _push_event(n_ev, t, kind, new_mode, ev_t, ev_kind, ev_mode):
                         status = ST_EVENTS_FULL
                         break
                 else:
@@ -1337,11 +1344,7 @@ def _run(
                     z[bit] = 0.0
                     _from_phys(z, nr_arr[1], im_idx[1], Winv[1], eta, xi)
                     if record:
-                        if n_ev < ev_t.shape[0]:
-                            ev_t[n_ev] = t
-                            ev_kind[n_ev] = EV_SLIP
-                            ev_mode[n_ev] = new_mode
-                        else:
+                        if not _push_event(n_ev, t, EV_SLIP, new_mode, ev_t, ev_kind, ev_mode):
                             status = ST_EVENTS_FULL
                             break
                     else:
