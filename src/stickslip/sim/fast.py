@@ -1550,7 +1550,8 @@ def _channel_out(out_eta, out_mode, rec, rec_i, gstart, gcount, bflat, boff, CWT
     :data:`_GEMM_MIN_CNT` interior points are multiplied out here.  Fills ``out_mode`` at the interior
     points.  ``cols`` (C-contiguous) rows: ω_top, ω_b, T_r, T_b (stuck: T1; slipping: see ``arg``),
     WOB, r, then the extra channels (channel c >= 4 goes to row c + 2).  ``arg`` gets the exponent of
-    the slip-torque law at every point; :func:`_slip_finish` completes ``cols[3]`` after ``exp``.
+    the slip-torque law at every point (:func:`_slip_exponent`); :func:`_slip_finish` completes
+    ``cols[3]`` after ``exp``.
     """
     n_out = out_mode.shape[0]
     N = out_eta.shape[1]
@@ -1633,28 +1634,36 @@ def _channel_out(out_eta, out_mode, rec, rec_i, gstart, gcount, bflat, boff, CWT
     for n in range(n_out):
         if out_mode[n] == 0:
             cols[1, n] = 0.0
-    if law_id == 0:
-        c0 = -par[3] / par[4]
-        for n in range(n_out):
-            arg[n] = abs(cols[1, n]) * c0
-    else:
-        for n in range(n_out):
-            arg[n] = -((abs(cols[1, n]) / par[3]) ** par[4])
+    _slip_exponent(law_id, par, cols[1], arg)
 
 
 @njit(cache=True)
-def _slip_finish(law_id, par, out_mode, cols, e):
-    """``cols[3]`` (T_b) at the slipping points from ``e = exp(arg)`` of :func:`_channel_out` (as
-    :func:`_slip_torque`)."""
+def _slip_exponent(law_id, par, omega, arg):
+    """``arg`` = the exponent of the slip-torque law at bit speeds ``omega`` [rad/s] (0 at ω = 0):
+    Karnopp ``−γ_b |ω| / v_f``, Stribeck ``−(|ω| / v_s)^δ`` (kernel parameters of :func:`law_parameters`)."""
+    if law_id == 0:
+        c0 = -par[3] / par[4]
+        for n in range(omega.shape[0]):
+            arg[n] = abs(omega[n]) * c0
+    else:
+        for n in range(omega.shape[0]):
+            arg[n] = -((abs(omega[n]) / par[3]) ** par[4])
+
+
+@njit(cache=True)
+def _slip_finish(law_id, par, out_mode, omega, wob, e, tb):
+    """``tb`` [N·m] at the slipping points (``out_mode`` ±1, −1 backwards) from ``e = exp(arg)`` of
+    :func:`_slip_exponent`, bit speed ``omega`` [rad/s] and weight on bit ``wob`` [N]; stuck points
+    (``out_mode`` 0) are left as they are."""
     R, ms, mc = par[0], par[1], par[2]
     for n in range(out_mode.shape[0]):
         md = out_mode[n]
         if md == 0:
             continue
-        tb = (e[n] * (ms - mc) + mc) * cols[4, n] * R
+        t = (e[n] * (ms - mc) + mc) * wob[n] * R
         if law_id != 0:
-            tb += par[5] * abs(cols[1, n])
-        cols[3, n] = -tb if md < 0 else tb
+            t += par[5] * abs(omega[n])
+        tb[n] = -t if md < 0 else t
 
 
 @njit(cache=True)
@@ -2118,7 +2127,7 @@ def _schedule_arrays(model: FastModel, wob: Schedule, reference: Schedule, durat
     hit = _SCHEDULES.get(key)
     if hit is not None and hit[0] is model and hit[1] is wob and hit[2] is reference:
         return hit[3]
-    out = _schedule_arrays_new(model, wob, reference, duration)
+    out = _build_schedule_arrays(model, wob, reference, duration)
     for arr in out[:4]:
         arr.flags.writeable = False
     _SCHEDULES[key] = (model, wob, reference, out)
@@ -2127,7 +2136,8 @@ def _schedule_arrays(model: FastModel, wob: Schedule, reference: Schedule, durat
     return out
 
 
-def _schedule_arrays_new(model: FastModel, wob: Schedule, reference: Schedule, duration: float):
+def _build_schedule_arrays(model: FastModel, wob: Schedule, reference: Schedule, duration: float):
+    """What :func:`_schedule_arrays` caches: breakpoints on the finest-step ticks and the values per piece."""
     bps = sorted({*wob.breakpoints(0.0, duration), *reference.breakpoints(0.0, duration)})
     bp_t = np.array(bps, dtype=float)
     HJ = model.finest
@@ -2351,7 +2361,7 @@ def _full_states(model, out_eta, out_mode, rec, rec_i, gstart, gcount, runs, sta
     _post(out_eta, out_mode, rec_i, gstart, gcount, Y, ystart, model.arrays["WT"], model.a, plant.bit, model.m,
           np.asarray(plant.T1_row, float), model.u_row, model.u_r, model.kind == "torque", law_id, par, grid,
           bp_t, r_vals, w_vals, states, cols, direct_done)
-    _fill_slip_torque(law_id, par, out_mode, cols)
+    _slip_torque_into(law_id, par, out_mode, cols[1], cols[4], cols[3])
 
 
 def _linear_columns(model: FastModel, top: TopDrive):
@@ -2483,7 +2493,7 @@ def _channels(model, chan, out_eta, out_mode, rec, rec_i, gstart, gcount, runs):
     _channel_out(out_eta, out_mode, rec, rec_i, gstart, gcount, bflat, boff, CWT, model.a, n_c, r_vals, w_vals,
                  bp_t, grid, model.u_r, model.kind == "torque", law_id, par, _GEMM_1THREAD, direct_only, cols, arg)
     np.exp(arg, out=arg)
-    _slip_finish(law_id, par, out_mode, cols, arg)
+    _slip_finish(law_id, par, out_mode, cols[1], cols[4], arg, cols[3])
     columns = dict(zip(BASE_COLUMNS, (grid, cols[0], cols[1], cols[2], cols[3], cols[4])))
     e = 6
     for name, kind, _ in lin:
@@ -2569,47 +2579,15 @@ def _interior(model: FastModel, rec: np.ndarray, gstart: np.ndarray, gcount: np.
     return Y, ystart
 
 
-def _slip_torque(law_id: int, par: np.ndarray, omega: np.ndarray, wob: np.ndarray, back: np.ndarray) -> np.ndarray:
-    """``law.slip_torque`` on arrays [N·m] from the kernel parameters of :func:`law_parameters`.
-
-    ``omega`` bit speed [rad/s], ``wob`` [N], ``back`` True where the bit slips backwards.
-    """
-    R, ms, mc = par[0], par[1], par[2]
-    tb = np.abs(omega)
-    if law_id == 0:
-        tb *= -par[3] / par[4]
-        np.exp(tb, out=tb)
-        tb *= ms - mc
-        tb += mc
-        tb *= wob
-        tb *= R
-    else:
-        v = tb.copy()
-        tb /= par[3]
-        np.power(tb, par[4], out=tb)
-        np.negative(tb, out=tb)
-        np.exp(tb, out=tb)
-        tb *= ms - mc
-        tb += mc
-        tb *= wob
-        tb *= R
-        tb += par[5] * v
-    if back.any():
-        tb[back] *= -1.0
-    return tb
-
-
-def _fill_slip_torque(law_id: int, par: np.ndarray, out_mode: np.ndarray, cols: np.ndarray) -> None:
-    """``cols[3]`` (T_b) at the slipping grid points: the law's slip torque, vectorised.
-
-    ``cols`` rows 1 and 4 are ω_b [rad/s] and the WOB [N]; ``out_mode`` -1/0/+1 per grid point.
-    """
-    stuck = out_mode == 0
-    if stuck.all():
-        return
-    tb = _slip_torque(law_id, par, cols[1], cols[4], out_mode < 0)
-    np.copyto(tb, cols[3], where=stuck)
-    cols[3] = tb
+def _slip_torque_into(law_id: int, par: np.ndarray, out_mode: np.ndarray, omega: np.ndarray, wob: np.ndarray,
+                     tb: np.ndarray) -> None:
+    """``law.slip_torque`` on arrays, written into ``tb`` [N·m] at the slipping points (``out_mode``
+    ±1, −1 backwards; stuck points keep their value), from the kernel parameters of
+    :func:`law_parameters`.  ``omega`` bit speed [rad/s], ``wob`` [N], all 1-D of one length."""
+    arg = np.empty(omega.shape[0])
+    _slip_exponent(law_id, par, omega, arg)
+    np.exp(arg, out=arg)
+    _slip_finish(law_id, par, out_mode, omega, wob, arg, tb)
 
 
 def _phases(ev_t: np.ndarray, ev_mode: np.ndarray, mode0: int, t_end: float) -> list[Phase]:

@@ -89,7 +89,7 @@ from stickslip.sim.fast import (
     _law,
     _metric_point,
     _phases,
-    _slip_torque,
+    _slip_torque_into,
     law_parameters,
     threads,
 )
@@ -1302,11 +1302,10 @@ def _result(model: RkModel, top: TopDrive, law_id: int, par: np.ndarray, wob: Sc
     stuck = out_mode == 0
     x[stuck, bit] = 0.0
     wob_t = wob.at(grid).astype(float)
+    omega_b = x[:, bit].copy()
     tb = x @ np.asarray(plant.T1_row, dtype=float)
-    if not stuck.all():
-        slip = _slip_torque(law_id, par, x[:, bit], wob_t, out_mode < 0)
-        tb = np.where(stuck, tb, slip)
-    columns = dict(zip(BASE_COLUMNS, (grid, x[:, 0].copy(), x[:, bit].copy(), out_u, tb, wob_t)))
+    _slip_torque_into(law_id, par, out_mode, omega_b, wob_t, tb)
+    columns = dict(zip(BASE_COLUMNS, (grid, x[:, 0].copy(), omega_b, out_u, tb, wob_t)))
     columns.update(top.columns(grid, xk, x))
     events = [Event(float(tt), EVENT_KINDS[int(kd)]) for tt, kd in zip(ev_t, ev_kind)]
     meta = {
