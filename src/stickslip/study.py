@@ -3,7 +3,7 @@
 Sweep file (``stickslip sweep SWEEP.toml --out DIR``)::
 
     scenario = "paper-closed-loop.toml"   # relative to the sweep file
-    engine = "fast"                       # or "reference"
+    engine = "fast"                       # or "reference", "contact" (default "contact" for a [well])
     chunk_size = 250                      # rows per Parquet part (and per task)
 
     [grid]                                # full factorial ...
@@ -49,7 +49,8 @@ from stickslip.errors import StickslipInputError, fail
 from stickslip.tomlfile import check_keys, read_toml
 from stickslip.runs.chunks import METRICS
 from stickslip.runs.executors import chunks_of, execute
-from stickslip.runs.overrides import PARAMETERS, check_overrides, setup_run
+from stickslip.runs.engines import batch_engine, check_supported, setup_for
+from stickslip.runs.overrides import PARAMETERS, check_overrides
 from stickslip.units import to_si
 
 #: Unit kind of each batch parameter (for quantity strings in study files).
@@ -65,6 +66,30 @@ PART_KEY = b"stickslip.part"
 LOCK_NAME = ".lock"
 #: Entries a sweep folder may hold.
 SWEEP_ENTRIES = {"manifest.json", "inputs.parquet", "results", LOCK_NAME}
+
+
+#: Values of the ``engine`` key of a sweep, map or robustness file.
+STUDY_ENGINES = ("fast", "reference", "contact")
+
+
+def engine_key(data: dict[str, Any], scenario, src: str) -> str:
+    """The engine a study file runs ``scenario`` on: its ``engine`` key, else
+    :func:`~stickslip.runs.engines.batch_engine` (``"contact"`` for a scenario with a ``[well]`` table).
+
+    Raises
+    ------
+    StickslipInputError
+        An unknown engine, or ``"contact"`` for a scenario without ``[well]`` (one line naming the key).
+    """
+    engine = data.get("engine")
+    if engine is None:
+        return batch_engine(scenario)
+    if engine not in STUDY_ENGINES:
+        raise StickslipInputError(f"{src}: engine: must be one of {', '.join(STUDY_ENGINES)}, got {engine!r}")
+    if engine == "contact" and scenario.spec.well is None:
+        raise StickslipInputError(f"{src}: engine: 'contact' needs a scenario with a [well] table "
+                                  f"({scenario.name} has none), got 'contact'")
+    return engine
 
 
 def package_version() -> str:
@@ -190,9 +215,7 @@ class Sweep:
             seconds = to_si(data["duration"], "time", f"{src}: duration")
             seconds = check("simulation.duration", seconds, f"{src}: duration")
             self.scenario = self.scenario.with_overrides(duration=seconds)
-        self.engine = data.get("engine", "fast")
-        if self.engine not in ("fast", "reference"):
-            raise StickslipInputError(f"{src}: engine: must be 'fast' or 'reference', got {self.engine!r}")
+        self.engine = engine_key(data, self.scenario, src)
         self.chunk_size = data.get("chunk_size", 250)
         if not isinstance(self.chunk_size, int) or isinstance(self.chunk_size, bool) or self.chunk_size < 1:
             raise StickslipInputError(f"{src}: chunk_size: must be an integer >= 1, got {self.chunk_size!r}")
@@ -203,7 +226,7 @@ class Sweep:
             msg = str(err)
             raise StickslipInputError(msg if msg.startswith(src) else f"{src}: {msg}") from None
         try:
-            setup_run(self.scenario, dict(zip(self.names, self.table[0])))
+            check_supported(setup_for(self.scenario, dict(zip(self.names, self.table[0])), 0, self.engine), self.engine)
         except StickslipInputError as err:
             raise StickslipInputError(f"{src}: {err}") from None
         h = hashlib.sha256()

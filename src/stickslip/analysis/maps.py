@@ -4,7 +4,7 @@ Map file (``stickslip map MAP.toml --out DIR``)::
 
     scenarios = ["paper-closed-loop.toml", "pi-stiff.toml"]   # relative to the map file
     metric = "ssi"                   # any batch metric, e.g. stick_fraction
-    engine = "fast"
+    engine = "fast"                  # optional: default "contact" for a scenario with a [well], else "fast"
     duration = "100 s"               # optional override
     [x]
     name = "wob_N"
@@ -30,7 +30,7 @@ class MapStudy:
 
     def __init__(self, path: Path) -> None:
         from stickslip.api import load_scenario
-        from stickslip.study import _axis
+        from stickslip.study import _axis, engine_key
 
         path = Path(path)
         data, src = read_toml(path, "map")
@@ -42,9 +42,9 @@ class MapStudy:
         self.metric = data.get("metric", "ssi")
         if self.metric not in METRICS:
             raise StickslipInputError(f"{src}: metric: must be one of {', '.join(METRICS)}, got {self.metric!r}")
-        self.engine = data.get("engine", "fast")
-        if self.engine not in ("fast", "reference"):
-            raise StickslipInputError(f"{src}: engine: must be 'fast' or 'reference', got {self.engine!r}")
+        #: engine of each scenario (the ``engine`` key, else "contact" for a [well] and "fast" otherwise)
+        self.engines = [engine_key(data, sc, src) for sc in self.scenarios]
+        self.engine = data.get("engine", self.engines[0])
         if "duration" in data:
             d = to_si(data["duration"], "time", f"{src}: duration")
             self.scenarios = [sc.with_overrides(duration=d) for sc in self.scenarios]
@@ -68,7 +68,7 @@ def run_map(study: MapStudy, executor: str = "local", scheduler: str | None = No
     Returns
     -------
     pandas.DataFrame
-        Columns ``scenario``, the two parameters, the metrics and ``status``.
+        Columns ``scenario``, ``engine``, the two parameters, the metrics and ``status``.
     """
     import pandas as pd
 
@@ -76,9 +76,13 @@ def run_map(study: MapStudy, executor: str = "local", scheduler: str | None = No
     X, Y = np.meshgrid(xv, yv, indexing="ij")
     from stickslip.analysis.progress import each_scenario
 
+    engines = {id(sc): engine for sc, engine in zip(study.scenarios, study.engines)}
+
     def one(sc):
-        df = simulate_batch(sc, {xn: X.ravel(), yn: Y.ravel()}, engine=study.engine, executor=executor,
+        engine = engines[id(sc)]
+        df = simulate_batch(sc, {xn: X.ravel(), yn: Y.ravel()}, engine=engine, executor=executor,
                             scheduler=scheduler, workers=workers)
+        df.insert(0, "engine", engine)
         df.insert(0, "scenario", sc.name)
         return df
 
@@ -100,6 +104,7 @@ PARAMETER_LABELS = {
     "damping_scale": ("damping scale", None),
     "delay_s": ("measurement delay", "time"),
     "noise_rad_s": ("speed-sensor noise", "speed"),
+    "well_friction_scale": ("wellbore friction factor scale", None),
 }
 #: Batch metric -> (colour-bar label, quantity kind).
 METRIC_LABELS = {

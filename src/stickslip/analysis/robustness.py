@@ -7,7 +7,8 @@ Study file (``stickslip robustness STUDY.toml --out DIR``)::
                    "ztorque.toml", "softspeed.toml"]
     n = 1000                     # cases (the same cases for every controller)
     seed = 1
-    engine = "fast"              # top drives no compiled kernel takes run on the reference engine
+    engine = "fast"              # top drives no compiled kernel takes run on the reference engine;
+                                 # default "contact" for a scenario with a [well] table
     duration = "100 s"
     ssi_threshold = 0.1          # suppressed = no stick in the second half and SSI below this
     [uncertain]                  # any batch parameter, as in a sweep's [monte_carlo]
@@ -37,7 +38,7 @@ class RobustnessStudy:
     def __init__(self, path: Path) -> None:
         from stickslip.api import load_scenario
         from stickslip.sim.batch import check_overrides
-        from stickslip.study import parameter_table
+        from stickslip.study import engine_key, parameter_table
 
         path = Path(path)
         data, src = read_toml(path, "study")
@@ -48,9 +49,9 @@ class RobustnessStudy:
             raise StickslipInputError(f"{src}: controllers: needs a list of scenario files, got {names!r}")
         self.scenarios = [load_scenario((path.parent / n).resolve()) for n in names]
         self.name = data.get("name", path.stem)
-        self.engine = data.get("engine", "fast")
-        if self.engine not in ("fast", "reference"):
-            raise StickslipInputError(f"{src}: engine: must be 'fast' or 'reference', got {self.engine!r}")
+        #: engine of each controller's scenario (the ``engine`` key, else "contact" for a [well], else "fast")
+        self.engines = [engine_key(data, sc, src) for sc in self.scenarios]
+        self.engine = data.get("engine", self.engines[0])
         self.threshold = data.get("ssi_threshold", 0.1)
         if not isinstance(self.threshold, (int, float)) or isinstance(self.threshold, bool) or not self.threshold > 0:
             raise StickslipInputError(f"{src}: ssi_threshold: must be a number > 0, got {self.threshold!r}")
@@ -82,16 +83,16 @@ def run_study(study: RobustnessStudy, executor: str = "local", scheduler: str | 
     from stickslip.analysis.progress import each_scenario
 
     overrides = {k: study.table[:, i] for i, k in enumerate(study.names)}
+    engines = {id(sc): engine for sc, engine in zip(study.scenarios, study.engines)}
     frames = each_scenario(f"robustness {study.name}", study.scenarios, study.table.shape[0],
-                           lambda sc: _controller_rows(study, sc, overrides, executor, scheduler, workers), progress)
+                           lambda sc: _controller_rows(study, sc, overrides, executor, scheduler, workers,
+                                                       engines[id(sc)]), progress)
     return pd.concat(frames, ignore_index=True)
 
 
-def _controller_rows(study: RobustnessStudy, sc, overrides, executor, scheduler, workers):
+def _controller_rows(study: RobustnessStudy, sc, overrides, executor, scheduler, workers, engine: str):
     """One controller's batch, with the ``engine``, ``case``, ``controller`` and ``suppressed`` columns."""
     from stickslip.sim.batch import simulate_batch
-
-    engine = study.engine
     try:
         df = simulate_batch(sc, overrides, engine=engine, executor=executor, scheduler=scheduler, workers=workers)
     except StickslipInputError as err:

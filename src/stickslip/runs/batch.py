@@ -14,9 +14,9 @@ import numpy as np
 
 from stickslip.runs.chunks import METRICS
 from stickslip.runs.checks import check_count, check_scenario
-from stickslip.runs.engines import check_engine, check_supported
+from stickslip.runs.engines import batch_engine, check_engine, check_supported, setup_for
 from stickslip.runs.executors import execute
-from stickslip.runs.overrides import check_overrides, setup_run
+from stickslip.runs.overrides import check_overrides
 
 __all__ = ["ROW_STATUS", "simulate_batch"]
 
@@ -27,7 +27,7 @@ ROW_STATUS = ("status", "status_code")
 def simulate_batch(
     scenario,
     overrides: dict[str, Iterable[float]],
-    engine: str = "fast",
+    engine: str | None = None,
     executor: str = "local",
     scheduler: str | None = None,
     chunk_size: int | None = None,
@@ -43,7 +43,9 @@ def simulate_batch(
         :meth:`~stickslip.scenario.Scenario.with_overrides` settings apply).
     overrides : dict
         Parameter name (see :data:`stickslip.runs.overrides.PARAMETERS`) → equal-length arrays.
-    engine : {"fast", "reference"}
+    engine : {"fast", "reference", "contact"}, optional
+        Default :func:`~stickslip.runs.engines.batch_engine`: ``"contact"`` (friction against the wellbore at
+        every node, every run) on a scenario with a ``[well]`` table, else ``"fast"``.
     executor : {"local", "dask"}
     scheduler : str, optional
         Dask scheduler address; a LocalCluster when None.
@@ -69,13 +71,13 @@ def simulate_batch(
     import pandas as pd
 
     check_scenario(scenario)
-    check_engine(engine)
+    engine = check_engine(engine or batch_engine(scenario))
     chunk_size, workers = check_count(chunk_size, "chunk_size"), check_count(workers, "workers")
     arrays, n = check_overrides(overrides)
     names = list(arrays)
     table = np.column_stack([arrays[k] for k in names])
     # refuse bad combinations and unsupported laws / top drives before starting workers
-    check_supported(setup_run(scenario, dict(zip(names, table[0]))), engine)
+    check_supported(setup_for(scenario, dict(zip(names, table[0])), 0, engine), engine)
     done = execute(scenario, names, table, engine, executor, scheduler, chunk_size, workers, timeseries)
     rows = [row for index in sorted(done) for row in done[index]]
     return pd.DataFrame(rows, columns=[*names, *METRICS, *ROW_STATUS, *(["timeseries"] if timeseries else [])])

@@ -62,7 +62,7 @@ def _failed(params: dict, code: int, text: str) -> dict:
 def _run_one(scenario, params: dict, run_index: int, engine: str, timeseries: bool) -> dict:
     """One run on its engine; any exception becomes the row's status."""
     try:
-        res = engines.run(setup_run(scenario, params, run_index), engine)
+        res = engines.run(engines.setup_for(scenario, params, run_index, engine), engine)
         metrics = result_metrics(res)
     except Exception as err:  # the failure policy: the row reports it, the batch goes on
         code, text = exception_outcome(err)

@@ -17,7 +17,9 @@ through :func:`run`, so the choice of engine is made in one place.
     Runge–Kutta engine (:func:`stickslip.sim.rk.simulate_rk`) takes the rest.
 ``"contact"``
     Friction against the wellbore at every node (:func:`stickslip.well.engine.simulate_setup`); the setup
-    must carry the wellbore (:func:`stickslip.well.engine.contact_setup`, done by :func:`stickslip.simulate`).
+    must carry the wellbore (:func:`stickslip.well.engine.contact_setup`, done by :func:`stickslip.simulate`
+    and, per run of a batch, by :func:`setup_for`).  :func:`batch_engine` makes it the default of batches,
+    sweeps, maps and robustness studies on a scenario with a ``[well]`` table.
 
 To add an engine, write ``def simulate_mine(setup: RunSetup) -> Result`` and
 add it to :data:`ENGINES` (see ``docs/architecture.md``).
@@ -32,7 +34,8 @@ from stickslip.errors import fail
 from stickslip.results import Result
 from stickslip.runs.overrides import RunSetup
 
-__all__ = ["ENGINES", "FAST_METHODS", "check_engine", "check_supported", "compiled", "fast_method", "run"]
+__all__ = ["ENGINES", "FAST_METHODS", "batch_engine", "check_engine", "check_supported", "compiled", "fast_method",
+           "run", "setup_for"]
 
 #: The two compiled methods behind ``engine="fast"``.
 FAST_METHODS = ("modal", "rk")
@@ -137,6 +140,42 @@ def check_supported(setup: RunSetup, engine: str) -> None:
 
         law_parameters(setup.law)
         fast_method(setup.plant, setup.top)
+    elif engine == "contact":
+        from stickslip.well.engine import check_contact
+
+        check_contact(setup)
+
+
+def batch_engine(scenario) -> str:
+    """The default engine of a batch of ``scenario``: ``"contact"`` where :func:`stickslip.simulate` would
+    use it (a ``[well]`` table and no explicit ``simulation.engine``), else ``"fast"``."""
+    from stickslip.api import default_engine
+
+    return "contact" if default_engine(scenario) == "contact" else "fast"
+
+
+def setup_for(scenario, params: dict[str, float], run_index: int = 0, engine: str = "fast") -> RunSetup:
+    """:func:`~stickslip.runs.overrides.setup_run` for the named engine: on ``"contact"`` with the
+    scenario's wellbore on the run's chain (``well_friction_scale`` applied).
+
+    Raises
+    ------
+    StickslipInputError
+        ``"contact"`` on a scenario without ``[well]``; ``well_friction_scale`` on another engine.
+    """
+    from stickslip.runs.overrides import setup_run
+
+    setup = setup_run(scenario, params, run_index)
+    if engine == "contact":
+        if scenario.spec.well is None:
+            raise fail("engine", "'contact' needs a scenario with a [well] table", scenario.name)
+        from stickslip.well.engine import contact_setup
+
+        return contact_setup(scenario, setup, float(params.get("well_friction_scale", 1.0)))
+    if "well_friction_scale" in params:
+        raise fail("overrides.well_friction_scale", "needs the contact engine (a scenario with a [well] table)",
+                   engine)
+    return setup
 
 
 def run(setup: RunSetup, engine: str = "reference") -> Result:

@@ -15,6 +15,8 @@ Parameter names (stable; values in SI units):
 ``damping_scale``      factor on every damper of the simulated string [-]
 ``delay_s``            measurement transport delay of the top drive [s] (rounded to samples)
 ``noise_rad_s``        standard deviation of the top-speed sensor noise [rad/s]
+``well_friction_scale`` factor on every wellbore friction factor of the ``[well]`` (cased and open,
+                       static and kinetic) [-]; contact engine only
 =====================  ==============================================================
 
 ``delay_s`` and ``noise_rad_s`` need sampled-data control: when the scenario's
@@ -57,13 +59,14 @@ PARAMETERS: dict[str, str] = {
     "damping_scale": "factor on the simulated string's dampers [-]",
     "delay_s": "measurement transport delay [s], rounded to whole samples",
     "noise_rad_s": "top-speed sensor noise standard deviation [rad/s]",
+    "well_friction_scale": "factor on every wellbore friction factor of the [well] [-] (contact engine)",
 }
 
 #: Controller period used for delay/noise overrides when the scenario gives none [s].
 DEFAULT_SAMPLE_TIME = 0.01
 
 #: Parameters that may be zero.
-ZERO_OK = ("gamma_b", "delay_s", "noise_rad_s")
+ZERO_OK = ("gamma_b", "delay_s", "noise_rad_s", "well_friction_scale")
 
 #: Parameters that change the simulated plant or the controller (a new compiled model per value).
 STRUCTURAL = ("inertia_scale", "stiffness_scale", "damping_scale", "delay_s", "noise_rad_s")

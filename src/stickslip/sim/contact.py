@@ -33,6 +33,21 @@ step (open-loop schedule or a linear controller of
 :class:`~stickslip.control.contract.LoopForm`, whose states advance by
 backward Euler).
 
+Schedules act at step boundaries: the drive schedule (reference speed or
+open-loop torque) and a :class:`FrictionSchedule` (the node friction at each
+WOB of a WOB schedule) take their new value from the first step that starts at
+or after a switching time.  A realistic top drive around the law (``[actuator]``,
+``LoopForm.wrapped``; :class:`~stickslip.sim.actuator.RealTopDrive`) acts at
+step boundaries too: its sample instants must be step boundaries (the step
+divides the sample time, :func:`steps_per_sample`), where the sensor is read
+(seeded noise, the same draws as ``RealTopDrive``; quantisation; the delay
+buffer), the law computed on the held measurement, its rate and size limited
+and the command held (zero-order hold); between samples the inner states see
+the held measurement and command.  The motor lag ``τ u̇_act = u_cmd − u_act``
+is integrated exactly over each step with the command held, and the step's
+impulse is ``h`` times the lagged torque's mean over the step, so no step-size
+limit comes from a small τ.
+
 State vector of the outputs: node speeds ω [rad/s]; the plant state the
 controller reads is the paper's ``[ω_1 … ω_n, φ_1 − φ_2, …]``.
 """
@@ -231,27 +246,122 @@ def _plant_value(i, n, v, phi):  # pragma: no cover - compiled
     return v[i] if i < n else phi[i - n] - phi[i - n + 1]
 
 
+@njit(cache=True, inline="always")
+def _seen_value(i, n, v, phi, y0):  # pragma: no cover - compiled
+    """Entry ``i`` of the plant state as the controller sees it (``y0`` in place of the top speed)."""
+    return y0 if i == 0 else _plant_value(i, n, v, phi)
+
+
 @njit(cache=True)
-def _run(chain, ctrl_i, ctrl_f, P, sched, params, counts, state0, out, events):  # pragma: no cover - compiled
+def _law(r, y0, v, phi, z, ctrl_i, ctrl_f, cr):  # pragma: no cover - compiled
+    """The inner law ``u_in = c_x·x_s + c_z·z + c_r r + g_sat sat((s_x·x_s + s_z·z + s_r r) / ε)`` [N·m]."""
+    cx_idx, _gx_row, _gx_idx, sx_idx = ctrl_i
+    cx_val, ctrl_z, _g_u, _g_r, _gx_val, sx_val, sz, sat = ctrl_f
+    n = v.size
+    u = cr * r
+    for m in range(cx_idx.size):
+        u += cx_val[m] * _seen_value(cx_idx[m], n, v, phi, y0)
+    for j in range(ctrl_z.size):
+        u += ctrl_z[j] * z[j]
+    if sat[0] != 0.0:  # sliding mode: g_sat sat((s_x x + s_z z + s_r r) / eps)
+        sv = sat[1] * r
+        for m in range(sx_idx.size):
+            sv += sx_val[m] * _seen_value(sx_idx[m], n, v, phi, y0)
+        for j in range(sz.size):
+            sv += sz[j] * z[j]
+        sv /= sat[2]
+        u += sat[0] * max(-1.0, min(1.0, sv))
+    return u
+
+
+@njit(cache=True)
+def _sample(step, r, v, phi, z, ctrl_i, ctrl_f, cr, act_i, act_f, noise, k_noise):  # pragma: no cover - compiled
+    """A sample instant of the realistic top drive (``RealTopDrive.update``): read the sensor (noise,
+    quantisation), shift the delay buffer, compute the inner law on the held measurement, limit its rate
+    and size and hold it.  ``z = [inner…, y_held, u_held, u_act, buffer…]``; returns the next noise index."""
+    nz = act_i[5]
+    y = v[0]
+    if act_f[0] > 0.0:
+        y += act_f[0] * noise[min(k_noise, noise.size - 1)]
+        k_noise += 1
+    if act_f[1] > 0.0:
+        y = act_f[1] * np.rint(y / act_f[1])
+    nd = act_i[3]
+    if nd > 0:
+        b0 = nz + 3
+        oldest = z[b0]
+        for j in range(nd - 1):
+            z[b0 + j] = z[b0 + j + 1]
+        z[b0 + nd - 1] = y
+        y = oldest
+    z[nz] = y
+    u = _law(r, y, v, phi, z, ctrl_i, ctrl_f, cr)
+    prev = z[nz + 1] if step > 0 else 0.0
+    if act_f[3] < np.inf:
+        du = act_f[3] * act_f[4]
+        u = min(max(u, prev - du), prev + du)
+    z[nz + 1] = min(max(u, -act_f[2]), act_f[2])
+    return k_noise
+
+
+@njit(cache=True)
+def _drive(step, h, r, v, phi, z, ctrl_i, ctrl_f, cr, act_i, act_f, noise, k_noise, u_out):  # pragma: no cover
+    """The top-drive torque over one step: ``u_out = [applied torque (its mean over the step), command the
+    controller is told about, top speed it sees, motor torque at the start of the step]``; the actuator's
+    held values (at a sample instant) and its motor state (to the end of the step) advance.
+    Returns the next noise index."""
+    wrapped, sampled, every_sample, motor, nz = act_i[0], act_i[1], act_i[2], act_i[4], act_i[5]
+    y0 = v[0]
+    if wrapped == 0:
+        cmd = _law(r, y0, v, phi, z, ctrl_i, ctrl_f, cr)
+        u_out[0], u_out[1], u_out[2] = cmd, cmd, y0
+        return k_noise
+    if sampled != 0:
+        if step % every_sample == 0:
+            k_noise = _sample(step, r, v, phi, z, ctrl_i, ctrl_f, cr, act_i, act_f, noise, k_noise)
+        cmd = z[nz + 1]
+        y0 = z[nz]
+    else:
+        cmd = min(max(_law(r, y0, v, phi, z, ctrl_i, ctrl_f, cr), -act_f[2]), act_f[2])
+    applied = cmd
+    if motor != 0:  # τ u̇_act = u_cmd − u_act, exact over the step with the command held
+        tau = act_f[5]
+        e = math.exp(-h / tau)
+        gap = z[nz + 2] - cmd
+        u_out[3] = z[nz + 2]
+        applied = cmd + gap * (tau / h) * (1.0 - e)
+        z[nz + 2] = cmd + gap * e
+    u_out[0], u_out[1], u_out[2] = applied, cmd, y0
+    return k_noise
+
+
+@njit(cache=True)
+def _run(chain, ctrl_i, ctrl_f, P, sched, fsched, act, params, counts, state0, out, events):  # pragma: no cover
     """Time-step the chain; returns (events written, total iterations, max iterations, status).
 
-    Packed arguments: ``chain = (J, k, c, d, S, K, decay, threshold)``; the controller as sparse entries
-    ``ctrl_i = (cx_idx, gx_row, gx_idx)``, ``ctrl_f = (cx_val, cz, g_u, g_r, gx_val)`` and
-    ``P = (I - h F)^-1``; ``sched = (times, values)``; ``params = [h, cr]``; ``counts = [steps, every]``;
-    ``state0 = (v, phi, z)`` (updated in place); ``out = (speeds, torques)``;
+    Packed arguments: ``chain = (J, k, c, d, S, K, decay, threshold)`` (S and K are overwritten from
+    ``fsched`` at its switching times); the controller as sparse entries
+    ``ctrl_i = (cx_idx, gx_row, gx_idx, sx_idx)``, ``ctrl_f = (cx_val, cz, g_u, g_r, gx_val, sx_val, sz, sat)``
+    and ``P = (I - h F)^-1``; ``sched = (times, values)`` of the drive; ``fsched = (times, S rows, K rows)``
+    of the friction (WOB schedule); ``act = (act_i, act_f, noise)`` the realistic top drive
+    (:func:`_actuator`); ``params = [h, cr]``; ``counts = [steps, every]``; ``state0 = (v, phi, z)``
+    (updated in place; ``z`` all top-drive states); ``out = (speeds, torques, angles, top states)``;
     ``events = (t, node, kind)`` buffers.
     """
     J, k, c, d, S, K, decay, thr = chain
-    cx_idx, gx_row, gx_idx, sx_idx = ctrl_i
-    cx_val, ctrl_z, g_u, g_r, gx_val, sx_val, sz, sat = ctrl_f
+    _cx_idx, gx_row, gx_idx, _sx_idx = ctrl_i
+    _cx_val, _ctrl_z, g_u, g_r, gx_val, _sx_val, _sz, _sat = ctrl_f
     sched_t, sched_v = sched
+    f_t, f_S, f_K = fsched
+    act_i, act_f, noise = act
     h, cr = params[0], params[1]
     steps, every = counts[0], counts[1]
     v, phi, z = state0
     out_v, out_u, out_phi, out_z = out
     ev_t, ev_node, ev_kind = events
     n = J.size
-    nz = z.size
+    nz = g_u.size
+    nzall = z.size
     a_diag = J + h * d
     a_off = np.zeros(max(n - 1, 1))
     for i in range(n - 1):
@@ -273,6 +383,7 @@ def _run(chain, ctrl_i, ctrl_f, P, sched, params, counts, state0, out, events): 
     stick_step = np.full(n, -10, dtype=np.int64)
     zrhs = np.zeros(nz)
     xs = np.zeros(gx_idx.size)
+    drive = np.zeros(4)
     sharp = np.zeros(n, dtype=np.bool_)
     for i in range(n):
         sharp[i] = math.isinf(decay[i])
@@ -281,33 +392,32 @@ def _run(chain, ctrl_i, ctrl_f, P, sched, params, counts, state0, out, events): 
     worst = 0
     status = 0
     seg = 0
+    fseg = 0
+    k_noise = 0
     out_i = 0
     for step in range(steps):
         t = step * h
         while seg + 1 < sched_t.size and sched_t[seg + 1] <= t + 1e-12 * h:
             seg += 1
+        if fseg + 1 < f_t.size and f_t[fseg + 1] <= t + 1e-12 * h:
+            while fseg + 1 < f_t.size and f_t[fseg + 1] <= t + 1e-12 * h:
+                fseg += 1
+            for i in range(n):
+                S[i] = f_S[fseg, i]
+                K[i] = f_K[fseg, i]
         r = sched_v[seg]
-        u = cr * r
-        for m in range(cx_idx.size):
-            u += cx_val[m] * _plant_value(cx_idx[m], n, v, phi)
+        k_noise = _drive(step, h, r, v, phi, z, ctrl_i, ctrl_f, cr, act_i, act_f, noise, k_noise, drive)
+        u = drive[0]
         for m in range(gx_idx.size):
-            xs[m] = _plant_value(gx_idx[m], n, v, phi)
-        for j in range(nz):
-            u += ctrl_z[j] * z[j]
-        if sat[0] != 0.0:  # sliding mode: g_sat sat((s_x x + s_z z + s_r r) / eps)
-            sv = sat[1] * r
-            for m in range(sx_idx.size):
-                sv += sx_val[m] * _plant_value(sx_idx[m], n, v, phi)
-            for j in range(nz):
-                sv += sz[j] * z[j]
-            sv /= sat[2]
-            u += sat[0] * max(-1.0, min(1.0, sv))
+            xs[m] = _seen_value(gx_idx[m], n, v, phi, drive[2])
         if step % every == 0:
             for i in range(n):
                 out_v[out_i, i] = v[i]
                 out_phi[out_i, i] = phi[i]
-            for j in range(nz):
+            for j in range(nzall):
                 out_z[out_i, j] = z[j]
+            if act_i[4] != 0:
+                out_z[out_i, nz + 2] = drive[3]  # the motor torque at t, not at t + h
             out_u[out_i] = u
             out_i += 1
         for i in range(n):
@@ -356,7 +466,7 @@ def _run(chain, ctrl_i, ctrl_f, P, sched, params, counts, state0, out, events): 
             phi[i] += h * v[i]
         if nz > 0:
             for j in range(nz):
-                zrhs[j] = z[j] + h * (g_u[j] * u + g_r[j] * r)
+                zrhs[j] = z[j] + h * (g_u[j] * drive[1] + g_r[j] * r)
             for m in range(gx_idx.size):  # G_x x with the plant state of the start of the step
                 zrhs[gx_row[m]] += h * gx_val[m] * xs[m]
             for j in range(nz):
@@ -368,7 +478,7 @@ def _run(chain, ctrl_i, ctrl_f, P, sched, params, counts, state0, out, events): 
         for i in range(n):
             out_v[out_i, i] = v[i]
             out_phi[out_i, i] = phi[i]
-        for j in range(nz):
+        for j in range(nzall):
             out_z[out_i, j] = z[j]
         out_u[out_i] = out_u[out_i - 1] if out_i > 0 else 0.0
     return n_ev, total, worst, status
@@ -387,11 +497,7 @@ def torque_form(schedule):
 
 
 def _controller(form, m: int):
-    """Packed arrays of a torque, linear or sliding-mode LoopForm (refuses a realistic actuator around it)."""
-    if form.wrapped:
-        raise StickslipInputError(
-            "contact engine: does not model the realistic top drive of [actuator] (sampling, delay, noise, "
-            "limits, motor lag); remove the [actuator] table or use engine='fast'")
+    """Packed arrays of the inner law of a torque, linear or sliding-mode LoopForm."""
     nz = int(form.n_inner)
     cx = np.zeros(m) if np.size(form.cx) == 0 else np.asarray(form.cx, dtype=float)
     if cx.shape != (m,):
@@ -410,9 +516,65 @@ def _controller(form, m: int):
     }
 
 
+def steps_per_sample(sample_time: float, h: float) -> int:
+    """Whole time steps ``h`` in one controller period (the sample instants must be step boundaries).
+
+    Raises
+    ------
+    StickslipInputError
+        ``sample_time`` is not a whole multiple of ``h`` (within 1e-9 relative).
+    """
+    count = max(1, int(round(sample_time / h)))
+    if abs(count * h - sample_time) > 1e-9 * sample_time:
+        raise StickslipInputError(f"actuator.sample_time: the contact engine needs a whole number of time steps "
+                                  f"({h:g} s) per sample, got {sample_time:g} s")
+    return count
+
+
+def _actuator(form, h: float, steps: int):
+    """``(act_i, act_f, noise)`` of the realistic top drive around the inner law (all zero when there is none).
+
+    ``act_i = [wrapped, sampled, steps per sample, delay samples, motor lag, inner states]``,
+    ``act_f = [noise std, quantisation, torque limit, rate limit, sample time, motor time constant]``; the
+    noise draws are ``RealTopDrive``'s (``numpy.random.default_rng(seed)``, one per sample instant, in order).
+    """
+    nz = int(form.n_inner)
+    act_i = np.zeros(6, dtype=np.int64)
+    act_f = np.array([0.0, 0.0, np.inf, np.inf, 0.0, 0.0])
+    act_i[5] = nz
+    noise = np.zeros(1)
+    if not form.wrapped:
+        return act_i, act_f, noise
+    sampled = float(form.sample_time) > 0
+    every = steps_per_sample(float(form.sample_time), h) if sampled else 1
+    act_i[:5] = 1, int(sampled), every, int(form.delay_steps), int(float(form.motor_tau) > 0)
+    act_f[:] = (float(form.noise_std), float(form.quantisation), float(form.torque_limit), float(form.rate_limit),
+                float(form.sample_time), float(form.motor_tau))
+    if sampled and form.noise_std > 0:
+        noise = np.random.default_rng(int(form.seed)).standard_normal(steps // every + 2)
+    return act_i, act_f, noise
+
+
+@dataclass(frozen=True)
+class FrictionSchedule:
+    """Node friction that switches at given times (e.g. the bit's with a WOB schedule).
+
+    Attributes
+    ----------
+    times : ndarray, shape (s,)
+        Switching times [s], starting at 0.
+    static, kinetic : ndarray, shape (s, n)
+        Static capacity and kinetic torque of every node [N·m] from each switching time on.
+    """
+
+    times: np.ndarray
+    static: np.ndarray
+    kinetic: np.ndarray
+
+
 def simulate_contact(cs: ContactString, form, duration: float, dt: float = 1e-3, dt_out: float | None = None,
                      omega0: float | np.ndarray = 0.0, z0: np.ndarray | None = None,
-                     max_events: int = 100_000) -> ContactResult:
+                     max_events: int = 100_000, friction: FrictionSchedule | None = None) -> ContactResult:
     """Simulate the chain with friction at every node by implicit time stepping.
 
     Parameters
@@ -420,7 +582,8 @@ def simulate_contact(cs: ContactString, form, duration: float, dt: float = 1e-3,
     cs : ContactString
         The chain and its friction.
     form : LoopForm
-        The top drive (``top.loop_form(plant)``, or :func:`torque_form` for a schedule).
+        The top drive (``top.loop_form(plant)``, or :func:`torque_form` for a schedule); a realistic top drive
+        (``form.wrapped``) acts at the step boundaries: its sample time must be a whole number of steps.
     duration : float
         Simulated time [s].
     dt : float
@@ -430,9 +593,13 @@ def simulate_contact(cs: ContactString, form, duration: float, dt: float = 1e-3,
     omega0 : float or ndarray
         Initial node speeds [rad/s] (springs relaxed).
     z0 : ndarray, optional
-        Initial controller states (default zeros).
+        Initial top-drive states (default zeros): the inner controller's, then a realistic top drive's
+        ``[y_held, u_held, u_act, delay buffer…]``.
     max_events : int
         Size of the event buffer.
+    friction : FrictionSchedule, optional
+        Node friction switching in time (replaces ``cs.static`` / ``cs.kinetic`` from each of its times on;
+        its first row is used from t = 0).  A switching time between steps acts from the next step.
 
     Returns
     -------
@@ -448,11 +615,23 @@ def simulate_contact(cs: ContactString, form, duration: float, dt: float = 1e-3,
         raise StickslipInputError(f"dt: must divide the duration ({duration:g} s), got {dt!r}")
     if abs(every * h - (dt_out or h)) > 1e-9 * h or steps % every:
         raise StickslipInputError(f"dt_out: must be a whole multiple of dt ({h:g} s) dividing the duration, got {dt_out!r}")
+    act = _actuator(form, h, steps)
+    n_top = max(nz, int(form.n_states)) if form.wrapped else nz
     P = np.linalg.inv(np.eye(nz) - h * ctrl["F"]) if nz else np.zeros((0, 0))
     sched = form.schedule
     v = np.broadcast_to(np.asarray(omega0, dtype=float), (n,)).copy()
     phi = np.zeros(n)
-    z = np.zeros(nz) if z0 is None else np.asarray(z0, dtype=float).copy()
+    z = np.zeros(n_top) if z0 is None else np.asarray(z0, dtype=float).copy()
+    if z.shape != (n_top,):
+        raise StickslipInputError(f"z0: the top drive has {n_top} states, got {z.size}")
+    if friction is None:
+        f_t, f_S, f_K = np.zeros(1), cs.static[None, :].copy(), cs.kinetic[None, :].copy()
+    else:
+        f_t = np.asarray(friction.times, dtype=float)
+        f_S = np.ascontiguousarray(friction.static, dtype=float)
+        f_K = np.ascontiguousarray(friction.kinetic, dtype=float)
+        if f_S.shape != (f_t.size, n) or f_K.shape != f_S.shape or f_t[0] != 0.0:
+            raise StickslipInputError(f"friction: needs rows of {n} node values per switching time from t = 0")
     points = steps // every + 1
     out_v = np.zeros((points, n))
     out_u = np.zeros(points)
@@ -463,13 +642,13 @@ def simulate_contact(cs: ContactString, form, duration: float, dt: float = 1e-3,
     gx_row, gx_idx = np.nonzero(ctrl["G_x"])
     sx_idx = np.flatnonzero(ctrl["sx"])
     out_phi = np.zeros((points, n))
-    out_z = np.zeros((points, nz))
+    out_z = np.zeros((points, n_top))
     n_ev, total, worst, status = _run(
-        (cs.J, cs.k, cs.c, cs.d, cs.static, cs.kinetic, cs.decay, cs.threshold),
+        (cs.J, cs.k, cs.c, cs.d, f_S[0].copy(), f_K[0].copy(), cs.decay, cs.threshold),
         (cx_idx.astype(np.int64), gx_row.astype(np.int64), gx_idx.astype(np.int64), sx_idx.astype(np.int64)),
         (ctrl["cx"][cx_idx], ctrl["cz"], ctrl["g_u"], ctrl["g_r"], ctrl["G_x"][gx_row, gx_idx], ctrl["sx"][sx_idx],
          ctrl["sz"], ctrl["sat"]), P,
-        (np.asarray(sched.times, dtype=float), np.asarray(sched.values, dtype=float)),
+        (np.asarray(sched.times, dtype=float), np.asarray(sched.values, dtype=float)), (f_t, f_S, f_K), act,
         np.array([h, ctrl["cr"]]), np.array([steps, every], dtype=np.int64), (v, phi, z), (out_v, out_u, out_phi, out_z),
         (ev_t, ev_node, ev_kind))
     events = [(float(ev_t[i]), int(ev_node[i]), EVENT_KINDS[int(ev_kind[i])]) for i in range(n_ev)]
@@ -479,4 +658,5 @@ def simulate_contact(cs: ContactString, form, duration: float, dt: float = 1e-3,
     )
 
 
-__all__ = ["ContactResult", "ContactString", "EVENT_KINDS", "simulate_contact", "torque_form"]
+__all__ = ["ContactResult", "ContactString", "EVENT_KINDS", "FrictionSchedule", "simulate_contact", "steps_per_sample",
+           "torque_form"]

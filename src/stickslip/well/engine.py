@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
+from fractions import Fraction
 
 import numpy as np
 
@@ -29,7 +30,8 @@ from stickslip.errors import StickslipInputError, fail
 from stickslip.results import BASE_COLUMNS, Event, Phase, Result
 from stickslip.runs.overrides import RunSetup
 
-__all__ = ["ContactRun", "ContactSetup", "MAX_NODE_VALUES", "MAX_STEP", "contact_setup", "simulate_setup", "wellbore_contact"]
+__all__ = ["ContactRun", "ContactSetup", "MAX_NODE_VALUES", "MAX_STEP", "check_contact", "contact_setup", "friction_schedule",
+           "simulate_setup", "time_step", "wellbore_contact"]
 
 #: Longest time step of the contact engine [s] (first order; 1 ms is within 3 % of 0.2 ms on Well A).
 MAX_STEP = 1e-3
@@ -52,12 +54,15 @@ class ContactSetup(RunSetup):
         Whether the bit law acts on the bit node.
     time_step : float
         Largest step of the implicit scheme [s].
+    friction : stickslip.sim.contact.FrictionSchedule or None
+        The node friction at each value of a WOB schedule (None: constant).
     """
 
     contact: object = None
     md: np.ndarray | None = None
     on_bottom: bool = False
     time_step: float = MAX_STEP
+    friction: object = None
 
 
 @dataclass
@@ -89,7 +94,82 @@ def _bit_law(law, wob: float, where: str) -> tuple[float, float, float, float]:
     raise fail(f"{where}bit_rock.law", "the contact engine takes the karnopp or stribeck law", family)
 
 
-def wellbore_contact(scenario, string, law=None, wob=None):
+#: The well and sections of a scenario (``well_from_scenario`` reads the survey), per scenario object.
+_WELLS = None
+
+
+def _well(scenario):
+    """:func:`stickslip.well.model.well_from_scenario`, once per scenario object."""
+    global _WELLS
+    from stickslip.cache import make_cache
+    from stickslip.well.model import well_from_scenario
+
+    if _WELLS is None:
+        _WELLS = make_cache("well.wells", 16)
+    seen = _WELLS.get(id(scenario))
+    if seen is not None and seen[0] is scenario:
+        return seen[1]
+    well = well_from_scenario(scenario)
+    _WELLS.put(id(scenario), (scenario, well))
+    return well
+
+
+#: Node friction of a scenario's well per (scenario, WOB, bit torque, friction factor scale): a batch builds it
+#: once per distinct case instead of once per run.
+_NODE_FRICTION = None
+
+
+def _node_friction(scenario, on: bool, wob: float, bit_torque: float, scale: float):
+    """:func:`stickslip.well.nodes.node_friction` of the scenario's well (friction factors times ``scale``), cached."""
+    global _NODE_FRICTION
+    from dataclasses import replace
+
+    from stickslip.cache import make_cache
+    from stickslip.well.model import Friction
+    from stickslip.well.nodes import node_friction
+
+    if _NODE_FRICTION is None:
+        _NODE_FRICTION = make_cache("well.node-friction", 64)
+    key = (id(scenario), on, float(wob), float(bit_torque), float(scale))
+    seen = _NODE_FRICTION.get(key)
+    if seen is not None and seen[0] is scenario:
+        return seen[1]
+    well, sections = _well(scenario)
+    if scale != 1.0:
+        f = well.friction
+        well = replace(well, friction=Friction(f.cased_static * scale, f.cased_kinetic * scale,
+                                               f.open_static * scale, f.open_kinetic * scale))
+    spec = scenario.spec.well
+    capstan = spec.normal_force == "soft-string"
+    if on:
+        nf = node_friction(well, sections, "rotating_on_bottom", wob=wob, bit_torque=bit_torque,
+                           max_length=spec.element_length, capstan=capstan)
+    else:
+        nf = node_friction(well, sections, "rotating_off_bottom", max_length=spec.element_length, capstan=capstan)
+    _NODE_FRICTION.put(key, (scenario, nf))
+    return nf
+
+
+def _node_tables(scenario, law, wob: float, scale: float):
+    """Static and kinetic torque of every node [N·m] at one weight on bit, the bit's fall rate and damper,
+    the node depths and whether the bit is on bottom."""
+    src = f"{scenario.source}: "
+    well, _ = _well(scenario)
+    on = well.on_bottom
+    spec = scenario.spec.well
+    if not on:
+        nf = _node_friction(scenario, False, 0.0, 0.0, scale)
+        return nf.static_torque.copy(), nf.kinetic_torque.copy(), None, nf.md, False
+    S_b, K_b, rate, c_v = _bit_law(law, wob, src)
+    tb = spec.bit_torque if spec.bit_torque is not None else K_b
+    nf = _node_friction(scenario, True, wob, tb, scale)
+    S, K = nf.static_torque.copy(), nf.kinetic_torque.copy()
+    S[-1] += S_b
+    K[-1] += K_b
+    return S, K, (rate, c_v), nf.md, True
+
+
+def wellbore_contact(scenario, string, law=None, wob=None, friction_scale: float = 1.0):
     """The chain ``string`` with the scenario's wellbore friction on every node (and the bit law on bottom).
 
     Parameters
@@ -101,7 +181,10 @@ def wellbore_contact(scenario, string, law=None, wob=None):
     law : BitRockLaw, optional
         Bit law (default the scenario's).
     wob : Schedule, optional
-        Weight on bit [N] (default the scenario's); must be constant.
+        Weight on bit [N] (default the scenario's); the friction is that of its first value (t = 0);
+        :func:`friction_schedule` gives the rest.
+    friction_scale : float
+        Factor on every wellbore friction factor (cased and open, static and kinetic) [-].
 
     Returns
     -------
@@ -109,53 +192,87 @@ def wellbore_contact(scenario, string, law=None, wob=None):
         The contact chain, the node depths [m] and whether the bit is on bottom.
     """
     from stickslip.sim.contact import ContactString
-    from stickslip.well.model import well_from_scenario
-    from stickslip.well.nodes import node_friction
 
-    src = f"{scenario.source}: "
-    well, sections = well_from_scenario(scenario)
-    spec = scenario.spec.well
     law = scenario.law if law is None else law
     wob = scenario.wob if wob is None else wob
+    _, sections = _well(scenario)
     if string.n != sum(s.elements for s in sections) + 1:
         raise fail("drillstring", "the contact engine needs the chain of the sections", string.n)
-    on = well.on_bottom
-    capstan = spec.normal_force == "soft-string"
-    if on:
-        if not wob.is_constant:
-            raise StickslipInputError(f"{src}bit_rock.wob: the contact engine needs a constant WOB, got a schedule")
-        w = float(wob.values[0])
-        S_b, K_b, rate, c_v = _bit_law(law, w, src)
-        tb = spec.bit_torque if spec.bit_torque is not None else K_b
-        nf = node_friction(well, sections, "rotating_on_bottom", wob=w, bit_torque=tb,
-                           max_length=spec.element_length, capstan=capstan)
-    else:
-        nf = node_friction(well, sections, "rotating_off_bottom", max_length=spec.element_length, capstan=capstan)
-    S, K = nf.static_torque.copy(), nf.kinetic_torque.copy()
+    S, K, bit, md, on = _node_tables(scenario, law, float(wob.values[0]), friction_scale)
     decay = np.full(S.size, np.inf)
-    threshold = np.full(S.size, float(spec.friction.threshold_speed))
+    threshold = np.full(S.size, float(scenario.spec.well.friction.threshold_speed))
     d = np.asarray(string.d, dtype=float).copy()
     if on:
-        S[-1] += S_b
-        K[-1] += K_b
-        decay[-1] = rate
+        decay[-1] = bit[0]
         threshold[-1] = 0.0
-        d[-1] += c_v
+        d[-1] += bit[1]
     cs = ContactString(J=string.J, k=string.k, c=string.c, d=d, static=S, kinetic=K, decay=decay,
                        threshold=threshold)
-    return cs, nf.md, on
+    return cs, md, on
 
 
-def contact_setup(scenario, setup: RunSetup) -> ContactSetup:
-    """``setup`` with the wellbore of ``scenario`` on the setup's (possibly scaled) chain."""
-    cs, md, on = wellbore_contact(scenario, setup.plant.string, setup.law, setup.wob)
+def friction_schedule(scenario, law, wob, friction_scale: float = 1.0, duration: float = math.inf):
+    """The node friction at every value of a WOB schedule (bit on bottom), or None when it does not change.
+
+    The bit law's static and kinetic torque (``μ_s W R``, ``μ_c W R``) and the soft-string normal force
+    along the string (the tension depends on the WOB) are those of the WOB held from each switching time on.
+
+    Returns
+    -------
+    stickslip.sim.contact.FrictionSchedule or None
+    """
+    from stickslip.sim.contact import FrictionSchedule
+
+    well, _ = _well(scenario)
+    times = [t for t in wob.times if t < duration]
+    if not well.on_bottom or wob.is_constant or len(times) < 2:
+        return None
+    rows = [_node_tables(scenario, law, float(wob(t)), friction_scale)[:2] for t in times]
+    return FrictionSchedule(times=np.array(times, float), static=np.array([r[0] for r in rows]),
+                            kinetic=np.array([r[1] for r in rows]))
+
+
+def contact_setup(scenario, setup: RunSetup, friction_scale: float = 1.0) -> ContactSetup:
+    """``setup`` with the wellbore of ``scenario`` on the setup's (possibly scaled) chain.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        With a ``[well]`` table.
+    setup : RunSetup
+        One run (:func:`stickslip.runs.overrides.setup_run`): its chain, law, WOB schedule and top drive.
+    friction_scale : float
+        Factor on every wellbore friction factor [-] (the batch parameter ``well_friction_scale``).
+    """
+    cs, md, on = wellbore_contact(scenario, setup.plant.string, setup.law, setup.wob, friction_scale)
+    sched = friction_schedule(scenario, setup.law, setup.wob, friction_scale, setup.duration)
     base = {f.name: getattr(setup, f.name) for f in fields(RunSetup)}
-    return ContactSetup(**base, contact=cs, md=md, on_bottom=on, time_step=scenario.spec.well.time_step)
+    return ContactSetup(**base, contact=cs, md=md, on_bottom=on, time_step=scenario.spec.well.time_step,
+                        friction=sched)
 
 
-def _step(dt_out: float, largest: float) -> float:
-    """The largest step <= ``largest`` that divides ``dt_out`` [s]."""
-    return dt_out / max(1, math.ceil(dt_out / largest - 1e-9))
+def time_step(dt_out: float, largest: float, sample_time: float = 0.0) -> float:
+    """The largest step <= ``largest`` that divides ``dt_out`` and a controller ``sample_time`` [s].
+
+    The implicit scheme acts at step boundaries only, so the output grid and every sample instant of a
+    sampled top drive must be step boundaries: ``h = g / ceil(g / largest)`` with ``g`` the largest
+    time that divides both (``dt_out`` alone without sampling).
+
+    Raises
+    ------
+    StickslipInputError
+        ``dt_out`` and ``sample_time`` have no common divisor of at least 1 µs.
+    """
+    g = Fraction(dt_out).limit_denominator(10**9)
+    if sample_time > 0:
+        ts = Fraction(sample_time).limit_denominator(10**9)
+        g = Fraction(math.gcd(g.numerator * ts.denominator, ts.numerator * g.denominator),
+                     g.denominator * ts.denominator)
+        if g < Fraction(1, 10**6):
+            raise fail("actuator.sample_time", f"the contact engine steps on a grid dividing both the sample time "
+                       f"and dt_out ({dt_out:g} s); they have no common divisor >= 1 us", f"{sample_time:g} s")
+    g = float(g)
+    return g / max(1, math.ceil(g / largest - 1e-9))
 
 
 def _phases(events: list[Event], omega_bit: np.ndarray, t: np.ndarray) -> list[Phase]:
@@ -200,8 +317,27 @@ def _bit_torque(setup: ContactSetup, omega: np.ndarray, phi: np.ndarray, wob_t: 
     return np.where(wb == 0.0, np.clip(hold, -cap, cap), slip)
 
 
+def check_contact(setup) -> object:
+    """Refuse (one line) a setup the contact engine cannot run; returns the top drive's ``LoopForm``."""
+    if not isinstance(setup, ContactSetup) or setup.contact is None:
+        raise StickslipInputError("engine: 'contact' needs a scenario with a [well] table (stickslip simulate)")
+    top = setup.top
+    loop = getattr(top, "loop_form", None)
+    if loop is None:
+        raise StickslipInputError(f"engine: the contact engine does not support the top drive {type(top).__name__!r}")
+    form = loop(setup.plant)
+    x0 = np.asarray(setup.x0, dtype=float)
+    if np.any(x0[setup.contact.n:] != 0.0):
+        raise StickslipInputError("engine: the contact engine starts with relaxed springs (initial twists 0)")
+    time_step(setup.dt_out, setup.time_step, float(form.sample_time) if form.wrapped else 0.0)
+    return form
+
+
 def simulate_setup(setup: ContactSetup) -> Result:
     """One run of the contact engine on a :class:`ContactSetup` (the ``"contact"`` engine of ``ENGINES``).
+
+    A realistic top drive (``[actuator]``) acts at the step boundaries: the step divides its sample time
+    (:func:`time_step`).
 
     Returns
     -------
@@ -212,24 +348,18 @@ def simulate_setup(setup: ContactSetup) -> Result:
     """
     from stickslip.sim.contact import simulate_contact
 
-    if not isinstance(setup, ContactSetup) or setup.contact is None:
-        raise StickslipInputError("engine: 'contact' needs a scenario with a [well] table (stickslip simulate)")
+    form = check_contact(setup)
     top = setup.top
-    loop = getattr(top, "loop_form", None)
-    if loop is None:
-        raise StickslipInputError(f"engine: the contact engine does not support the top drive {type(top).__name__!r}")
-    form = loop(setup.plant)
-    h = _step(setup.dt_out, setup.time_step)
+    h = time_step(setup.dt_out, setup.time_step, float(form.sample_time) if form.wrapped else 0.0)
     n = setup.contact.n
     points = int(round(setup.duration / setup.dt_out)) + 1
     if points * n > MAX_NODE_VALUES:
         raise fail("simulation.dt_out", f"the contact engine records all {n} nodes: {points} grid points x {n} "
                    f"nodes exceed {MAX_NODE_VALUES:.0e} values; use a coarser dt_out", f"{setup.dt_out:g} s")
     x0 = np.asarray(setup.x0, dtype=float)
-    if np.any(x0[n:] != 0.0):
-        raise StickslipInputError("engine: the contact engine starts with relaxed springs (initial twists 0)")
-    z0 = np.asarray(top.initial_state(), dtype=float) if form.n_inner else None
-    res = simulate_contact(setup.contact, form, setup.duration, dt=h, dt_out=setup.dt_out, omega0=x0[:n], z0=z0)
+    z0 = np.asarray(top.initial_state(), dtype=float) if (form.n_inner or form.wrapped) else None
+    res = simulate_contact(setup.contact, form, setup.duration, dt=h, dt_out=setup.dt_out, omega0=x0[:n], z0=z0,
+                           friction=setup.friction)
     t, w, phi = res.t, res.omega, res.phi
     wob_t = setup.wob.at(t).astype(float)
     x = np.hstack([w, phi[:, :-1] - phi[:, 1:]])
