@@ -173,3 +173,28 @@ def test_a_batch_with_delay_and_noise_overrides_runs_the_sampled_top_drive():
     for key in METRICS:
         assert df.loc[1, key] == pytest.approx(single[key], rel=1e-12, nan_ok=True), key
     assert df.loc[1, "peak_bit_rad_s"] != df.loc[0, "peak_bit_rad_s"]
+
+
+def test_an_initial_twist_is_released_as_on_the_exact_hybrid_engine():
+    """A string at rest wound up by 1.2 rad over its length (uniform twist per element), open loop 12 kN·m,
+    no wellbore friction: the contact engine at h = 0.25 ms follows the event-driven engine: the same bit
+    events within 0.01 s (measured 0.0031 s), mean bit-speed error below 0.05 rad/s (measured 0.014), where
+    the run from relaxed springs differs from it by 0.19 rad/s."""
+    from dataclasses import replace
+
+    from stickslip.runs.engines import run
+    from stickslip.runs.overrides import setup_run
+    from stickslip.well.engine import contact_setup
+
+    sc = scenario_from_dict(frictionless(2.5e-4, duration=10.0))
+    setup = setup_run(sc, {})
+    n = setup.plant.string.n
+    x0 = np.zeros(2 * n - 1)
+    x0[n:] = 1.2 / (n - 1)
+    setup = replace(setup, x0=x0)
+    ref = run(setup, "reference")
+    res = run(contact_setup(sc, setup), "contact")
+    relaxed = run(replace(setup, x0=np.zeros(2 * n - 1)), "reference")
+    assert _event_gap(res, ref) < 0.01 and len(ref.events) >= 2
+    assert np.mean(np.abs(res.omega_bit - ref.omega_bit)) < 0.05
+    assert np.mean(np.abs(relaxed.omega_bit - ref.omega_bit)) > 0.15

@@ -76,7 +76,8 @@ def run_map(study: MapStudy, executor: str = "local", scheduler: str | None = No
     X, Y = np.meshgrid(xv, yv, indexing="ij")
     from stickslip.analysis.progress import each_scenario
 
-    engines = {id(sc): engine for sc, engine in zip(study.scenarios, study.engines)}
+    per_scenario = getattr(study, "engines", None) or [study.engine] * len(study.scenarios)
+    engines = {id(sc): engine for sc, engine in zip(study.scenarios, per_scenario)}
 
     def one(sc):
         engine = engines[id(sc)]

@@ -139,7 +139,7 @@ class ContactResult:
     omega : ndarray, shape (p, n)
         Node speeds [rad/s].
     phi : ndarray, shape (p, n)
-        Node angles [rad] (0 at the start).
+        Node angles [rad] (``phi0`` at the start).
     torque_top : ndarray, shape (p,)
         Top-drive torque [N·m] applied over the step that starts at each time.
     events : list of (float, int, str)
@@ -574,7 +574,8 @@ class FrictionSchedule:
 
 def simulate_contact(cs: ContactString, form, duration: float, dt: float = 1e-3, dt_out: float | None = None,
                      omega0: float | np.ndarray = 0.0, z0: np.ndarray | None = None,
-                     max_events: int = 100_000, friction: FrictionSchedule | None = None) -> ContactResult:
+                     max_events: int = 100_000, friction: FrictionSchedule | None = None,
+                     phi0: np.ndarray | None = None) -> ContactResult:
     """Simulate the chain with friction at every node by implicit time stepping.
 
     Parameters
@@ -591,7 +592,7 @@ def simulate_contact(cs: ContactString, form, duration: float, dt: float = 1e-3,
     dt_out : float, optional
         Output step [s], a whole multiple of ``dt`` (default ``dt``).
     omega0 : float or ndarray
-        Initial node speeds [rad/s] (springs relaxed).
+        Initial node speeds [rad/s].
     z0 : ndarray, optional
         Initial top-drive states (default zeros): the inner controller's, then a realistic top drive's
         ``[y_held, u_held, u_act, delay buffer…]``.
@@ -600,6 +601,8 @@ def simulate_contact(cs: ContactString, form, duration: float, dt: float = 1e-3,
     friction : FrictionSchedule, optional
         Node friction switching in time (replaces ``cs.static`` / ``cs.kinetic`` from each of its times on;
         its first row is used from t = 0).  A switching time between steps acts from the next step.
+    phi0 : ndarray, optional
+        Initial node angles [rad] (default 0: springs relaxed); only their differences, the twists, act.
 
     Returns
     -------
@@ -620,7 +623,7 @@ def simulate_contact(cs: ContactString, form, duration: float, dt: float = 1e-3,
     P = np.linalg.inv(np.eye(nz) - h * ctrl["F"]) if nz else np.zeros((0, 0))
     sched = form.schedule
     v = np.broadcast_to(np.asarray(omega0, dtype=float), (n,)).copy()
-    phi = np.zeros(n)
+    phi = np.zeros(n) if phi0 is None else np.asarray(phi0, dtype=float).reshape(n).copy()
     z = np.zeros(n_top) if z0 is None else np.asarray(z0, dtype=float).copy()
     if z.shape != (n_top,):
         raise StickslipInputError(f"z0: the top drive has {n_top} states, got {z.size}")

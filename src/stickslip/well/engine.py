@@ -326,9 +326,6 @@ def check_contact(setup) -> object:
     if loop is None:
         raise StickslipInputError(f"engine: the contact engine does not support the top drive {type(top).__name__!r}")
     form = loop(setup.plant)
-    x0 = np.asarray(setup.x0, dtype=float)
-    if np.any(x0[setup.contact.n:] != 0.0):
-        raise StickslipInputError("engine: the contact engine starts with relaxed springs (initial twists 0)")
     time_step(setup.dt_out, setup.time_step, float(form.sample_time) if form.wrapped else 0.0)
     return form
 
@@ -358,8 +355,9 @@ def simulate_setup(setup: ContactSetup) -> Result:
                    f"nodes exceed {MAX_NODE_VALUES:.0e} values; use a coarser dt_out", f"{setup.dt_out:g} s")
     x0 = np.asarray(setup.x0, dtype=float)
     z0 = np.asarray(top.initial_state(), dtype=float) if (form.n_inner or form.wrapped) else None
+    phi0 = np.concatenate([[0.0], -np.cumsum(x0[n:])])  # twists θ_i − θ_{i+1} of the plant state
     res = simulate_contact(setup.contact, form, setup.duration, dt=h, dt_out=setup.dt_out, omega0=x0[:n], z0=z0,
-                           friction=setup.friction)
+                           friction=setup.friction, phi0=phi0)
     t, w, phi = res.t, res.omega, res.phi
     wob_t = setup.wob.at(t).astype(float)
     x = np.hstack([w, phi[:, :-1] - phi[:, 1:]])
