@@ -46,7 +46,7 @@ def _event_gap(a, b) -> float:
 
 def test_a_wob_step_converges_to_the_exact_hybrid_engine_at_first_order():
     """Mean bit-speed error against the event-driven reference engine (rtol 1e-8) for h = 1 … 0.125 ms:
-    fitted order 1 ± 0.2 (measured 0.37, 0.19, 0.10, 0.051 rad/s), against 3.3 rad/s between the run and one
+    fitted order 1 ± 0.2 (measured 0.96: 0.37, 0.19, 0.10, 0.051 rad/s), against 3.3 rad/s between the run and one
     without the step; the same bit events from h = 0.5 ms, within 0.015 s at 0.25 ms (measured 0.012 s)
     and 0.01 s at 0.125 ms (measured 0.0052 s)."""
     ref = stickslip.simulate(scenario_from_dict(frictionless(1e-3)), engine="reference")
@@ -115,7 +115,8 @@ def _sampled(h: float) -> dict:
 def test_the_realistic_top_drive_agrees_with_the_runge_kutta_engine_at_first_order():
     """PI sampled at 100 Hz with a 20 ms delay, 0.05 rad/s sensor noise (the same seeded draws), torque and
     rate limits and a 50 ms motor lag, 20 s of bit stick-slip, against the compiled Runge–Kutta engine
-    (rtol 1e-10): mean bit-speed error of fitted order 1 ± 0.2 in h (measured 0.30, 0.17, 0.092, 0.048 rad/s);
+    (rtol 1e-10): mean bit-speed error of fitted order 1 ± 0.2 in h (measured 0.88: 0.30, 0.17, 0.092,
+    0.048 rad/s);
     at h = 0.25 ms the same bit events within 0.01 s (measured 0.0070 s), the top speed and the measured
     (noisy, delayed) speed within 0.05 rad/s (measured 0.032) and the top torque within 1 % of its peak
     (measured 0.42 %)."""

@@ -252,7 +252,7 @@ def _seen_value(i, n, v, phi, y0):  # pragma: no cover - compiled
     return y0 if i == 0 else _plant_value(i, n, v, phi)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _law(r, y0, v, phi, z, ctrl_i, ctrl_f, cr):  # pragma: no cover - compiled
     """The inner law ``u_in = c_x·x_s + c_z·z + c_r r + g_sat sat((s_x·x_s + s_z·z + s_r r) / ε)`` [N·m]."""
     cx_idx, _gx_row, _gx_idx, sx_idx = ctrl_i
@@ -304,7 +304,7 @@ def _sample(step, r, v, phi, z, ctrl_i, ctrl_f, cr, act_i, act_f, noise, k_noise
     return k_noise
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _drive(step, h, r, v, phi, z, ctrl_i, ctrl_f, cr, act_i, act_f, noise, k_noise, u_out):  # pragma: no cover
     """The top-drive torque over one step: ``u_out = [applied torque (its mean over the step), command the
     controller is told about, top speed it sees, motor torque at the start of the step]``; the actuator's
