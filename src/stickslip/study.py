@@ -47,7 +47,7 @@ import numpy as np
 
 from stickslip.errors import StickslipInputError, fail
 from stickslip.tomlfile import check_keys, read_toml
-from stickslip.runs.chunks import METRICS
+from stickslip.runs.chunks import METRICS, metric_columns
 from stickslip.runs.executors import chunks_of, execute
 from stickslip.runs.engines import batch_engine, check_supported, setup_for
 from stickslip.runs.overrides import PARAMETERS, check_overrides
@@ -349,14 +349,14 @@ def check_scheduler(executor: str, scheduler: str | None) -> None:
         raise fail("--scheduler", "not a dask scheduler address like tcp://host:8786", scheduler)
 
 
-def rows_table(rows: list[dict], names: list[str], start: int):
-    """A pyarrow Table of batch rows with a leading ``run`` index column."""
+def rows_table(rows: list[dict], names: list[str], start: int, metrics: tuple[str, ...] = METRICS):
+    """A pyarrow Table of batch rows with a leading ``run`` index column (and the ``metrics`` columns)."""
     import pyarrow as pa
 
     cols: dict[str, Any] = {"run": pa.array(np.arange(start, start + len(rows)), pa.int64())}
     for k in names:
         cols[k] = pa.array([r[k] for r in rows], pa.float64())
-    for k in METRICS:
+    for k in metrics:
         typ = pa.int64() if k == "n_stick_events" else pa.float64()
         vals = [r[k] for r in rows]
         if typ == pa.int64():
@@ -377,7 +377,7 @@ def _new_manifest(sweep: "Sweep") -> dict[str, Any]:
         "kind": sweep.kind,
         "engine": sweep.engine,
         "parameters": sweep.names,
-        "metrics": list(METRICS),
+        "metrics": list(metric_columns(sweep.engine)),
         "n_rows": sweep.n_rows,
         "chunk_size": sweep.chunk_size,
         "n_chunks": sweep.n_chunks,
@@ -519,7 +519,8 @@ def _run_parts(sweep, out, manifest, done, executor, scheduler, progress, worker
         count = [0]
 
         def on_chunk(index: int, rows: list[dict]) -> None:
-            _write_parquet_atomic(part_path(out, index), rows_table(rows, sweep.names, bounds[index][0]),
+            _write_parquet_atomic(part_path(out, index), rows_table(rows, sweep.names, bounds[index][0],
+                                                                        metric_columns(sweep.engine)),
                                   proof=part_proof(sweep, index))
             wrote[0] = True
             done.add(index)

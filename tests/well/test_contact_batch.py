@@ -18,7 +18,7 @@ import pytest
 import stickslip
 from stickslip.cli import main
 from stickslip.errors import StickslipInputError
-from stickslip.runs.chunks import METRICS, result_metrics
+from stickslip.runs.chunks import METRICS, metric_columns, result_metrics
 from stickslip.scenario import load_scenario, scenario_from_dict
 from stickslip.study import read_results
 
@@ -75,8 +75,10 @@ def test_batch_rows_equal_single_simulate_runs_of_the_same_cases(batch_rows):
         res = stickslip.simulate(scenario_from_dict(case_data(base, *args)))
         assert res.meta["engine"] == "contact"
         single = result_metrics(res)
-        for key in METRICS:
+        for key in metric_columns("contact"):  # the metrics of every engine and the top-torque swing
             assert df.loc[i, key] == pytest.approx(single[key], rel=1e-9, abs=1e-9, nan_ok=True), (i, key)
+        half = res.torque_top[res.t >= 6.0]
+        assert df.loc[i, "torque_top_swing_Nm"] == pytest.approx(half.max() - half.min(), rel=1e-9)
     assert df["peak_torque_top_Nm"].nunique() == len(df)
     assert df["n_stick_events"].max() > 0
 
@@ -87,6 +89,8 @@ def test_the_batch_is_not_the_bit_only_string(batch_rows):
     torque, so the engine cannot have been the bit-only one."""
     sc, df = batch_rows
     fast = stickslip.simulate_batch(sc, {"wob_N": [100e3], "omega_ref_rad_s": [8.0]}, engine="fast")
+    assert "torque_top_swing_Nm" not in fast.columns and list(df.columns[-3:]) == ["torque_top_swing_Nm", "status",
+                                                                                  "status_code"]
     # first order in h = 1 ms against the exact modal engine: peak top torque within 2 %
     assert df.loc[3, "peak_torque_top_Nm"] == pytest.approx(fast.loc[0, "peak_torque_top_Nm"], rel=0.02)
     assert df.loc[1, "peak_torque_top_Nm"] > 1.2 * df.loc[3, "peak_torque_top_Nm"]

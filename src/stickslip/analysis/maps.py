@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from stickslip.errors import StickslipInputError
+from stickslip.runs.chunks import CONTACT_METRICS
 from stickslip.sim.batch import METRICS, simulate_batch
 from stickslip.tomlfile import check_keys, read_toml
 from stickslip.units import to_si
@@ -40,11 +41,12 @@ class MapStudy:
             raise StickslipInputError(f"{src}: scenarios: needs a list of scenario files, got {names!r}")
         self.scenarios = [load_scenario((path.parent / n).resolve()) for n in names]
         self.metric = data.get("metric", "ssi")
-        if self.metric not in METRICS:
-            raise StickslipInputError(f"{src}: metric: must be one of {', '.join(METRICS)}, got {self.metric!r}")
         #: engine of each scenario (the ``engine`` key, else "contact" for a [well] and "fast" otherwise)
         self.engines = [engine_key(data, sc, src) for sc in self.scenarios]
         self.engine = data.get("engine", self.engines[0])
+        known = METRICS + (CONTACT_METRICS if all(e == "contact" for e in self.engines) else ())
+        if self.metric not in known:
+            raise StickslipInputError(f"{src}: metric: must be one of {', '.join(known)}, got {self.metric!r}")
         if "duration" in data:
             d = to_si(data["duration"], "time", f"{src}: duration")
             self.scenarios = [sc.with_overrides(duration=d) for sc in self.scenarios]
@@ -115,6 +117,7 @@ METRIC_LABELS = {
     "n_stick_events": ("stick events", None),
     "settling_time_s": ("settling time", "time"),
     "peak_torque_top_Nm": ("peak top torque", "torque"),
+    "torque_top_swing_Nm": ("top-torque swing, second half", "torque"),
 }
 
 

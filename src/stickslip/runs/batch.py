@@ -12,7 +12,7 @@ from typing import Iterable
 
 import numpy as np
 
-from stickslip.runs.chunks import METRICS
+from stickslip.runs.chunks import metric_columns
 from stickslip.runs.checks import check_count, check_scenario
 from stickslip.runs.engines import batch_engine, check_engine, check_supported, setup_for
 from stickslip.runs.executors import execute
@@ -58,7 +58,8 @@ def simulate_batch(
     -------
     pandas.DataFrame
         One row per scenario, in input order: the override columns, the
-        :data:`METRICS` columns, ``status`` (``"ok"`` or ``"error: …"``) and
+        :data:`~stickslip.runs.chunks.METRICS` columns (on ``"contact"`` also
+        :data:`~stickslip.runs.chunks.CONTACT_METRICS`: the top-torque swing), ``status`` (``"ok"`` or ``"error: …"``) and
         ``status_code`` (0 ok, a :class:`~stickslip.sim.status.Status` value,
         or -1 for a Python exception).
 
@@ -80,4 +81,5 @@ def simulate_batch(
     check_supported(setup_for(scenario, dict(zip(names, table[0])), 0, engine), engine)
     done = execute(scenario, names, table, engine, executor, scheduler, chunk_size, workers, timeseries)
     rows = [row for index in sorted(done) for row in done[index]]
-    return pd.DataFrame(rows, columns=[*names, *METRICS, *ROW_STATUS, *(["timeseries"] if timeseries else [])])
+    columns = [*names, *metric_columns(engine), *ROW_STATUS, *(["timeseries"] if timeseries else [])]
+    return pd.DataFrame(rows, columns=columns)

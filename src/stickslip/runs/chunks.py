@@ -16,7 +16,7 @@ from stickslip.runs.outcomes import exception_outcome, kernel_statuses, status_t
 from stickslip.runs.overrides import STRUCTURAL, RunSetup, noise_seed, run_law, setup_run
 from stickslip.sim.status import Status
 
-__all__ = ["DIVERGED", "METRICS", "TIMESERIES", "result_metrics", "run_chunk"]
+__all__ = ["CONTACT_METRICS", "DIVERGED", "METRICS", "TIMESERIES", "metric_columns", "result_metrics", "run_chunk"]
 
 #: Metric columns of every batch row.
 METRICS = (
@@ -28,6 +28,17 @@ METRICS = (
     "peak_torque_top_Nm",
 )
 
+#: Metric columns the rows of the contact engine add (strings in a real well, e.g. off-bottom stick-slip,
+#: where the surface torque swing is what a rig sees; Aarsnes & Shor 2018, eq. 39).
+CONTACT_METRICS = ("torque_top_swing_Nm",)
+
+
+def metric_columns(engine: str) -> tuple[str, ...]:
+    """The metric columns of a batch row on ``engine``: :data:`METRICS`, plus :data:`CONTACT_METRICS` on
+    ``"contact"``."""
+    return METRICS + (CONTACT_METRICS if engine == "contact" else ())
+
+
 #: Columns kept per row by ``timeseries=True``.
 TIMESERIES = ("t_s", "omega_top_rad_s", "omega_bit_rad_s")
 
@@ -36,7 +47,8 @@ DIVERGED = 1e6
 
 
 def result_metrics(result) -> dict[str, float]:
-    """The batch metrics of one result (SSI and stick fraction over the second half)."""
+    """The batch metrics of one result (SSI, stick fraction and the top-torque swing — max − min [N·m] —
+    over the second half)."""
     from stickslip.analysis.metrics import stick_slip_metrics
     from stickslip.analysis.tracking import settling_time, step_times
 
@@ -52,11 +64,12 @@ def result_metrics(result) -> dict[str, float]:
         "n_stick_events": int(m["n_stick_events"]),
         "settling_time_s": float(settle),
         "peak_torque_top_Nm": float(np.max(np.abs(result.columns["torque_top_Nm"]))),
+        "torque_top_swing_Nm": float(np.ptp(result.columns["torque_top_Nm"][result.t >= 0.5 * result.duration])),
     }
 
 
 def _failed(params: dict, code: int, text: str) -> dict:
-    return {**params, **{k: math.nan for k in METRICS}, "status": text, "status_code": int(code)}
+    return {**params, **{k: math.nan for k in METRICS + CONTACT_METRICS}, "status": text, "status_code": int(code)}
 
 
 def _run_one(scenario, params: dict, run_index: int, engine: str, timeseries: bool) -> dict:
