@@ -360,7 +360,9 @@ def simulate_setup(setup: ContactSetup) -> Result:
                            friction=setup.friction, phi0=phi0)
     t, w, phi = res.t, res.omega, res.phi
     wob_t = setup.wob.at(t).astype(float)
-    x = np.hstack([w, phi[:, :-1] - phi[:, 1:]])
+    x = np.empty((t.size, 2 * n - 1))  # the plant state [ω, twists], filled in place (no temporaries)
+    x[:, :n] = w
+    np.subtract(phi[:, :-1], phi[:, 1:], out=x[:, n:])
     columns = dict(zip(BASE_COLUMNS, (t, w[:, 0].copy(), w[:, -1].copy(), res.torque_top,
                                       _bit_torque(setup, w, phi, wob_t), wob_t)))
     columns.update(top.columns(t, res.z, x))
