@@ -199,3 +199,22 @@ def test_an_initial_twist_is_released_as_on_the_exact_hybrid_engine():
     assert _event_gap(res, ref) < 0.01 and len(ref.events) >= 2
     assert np.mean(np.abs(res.omega_bit - ref.omega_bit)) < 0.05
     assert np.mean(np.abs(relaxed.omega_bit - ref.omega_bit)) > 0.15
+
+
+@pytest.mark.parametrize("ctrl, act", [
+    ({"type": "smc", "reference": 10.0}, {"sample_time": 0.005, "torque_limit": 40e3, "motor_tau": 0.02}),
+    ({"type": "observer-tracking", "reference": 10.0}, {"torque_limit": 25e3, "motor_tau": 0.05}),
+], ids=["smc-sampled-200Hz", "observer-continuous-limited"])
+def test_other_laws_behind_a_realistic_top_drive_agree_with_the_runge_kutta_engine(ctrl, act):
+    """Sliding mode sampled at 200 Hz, and the observer tracking law (whose observer sees the limited torque)
+    unsampled behind a torque limit and a motor lag, 20 s at h = 0.25 ms, no wellbore friction, against the
+    compiled Runge–Kutta engine: the same bit events, top speed within 0.05 rad/s (measured 0.029 / 0.033)
+    and top torque within 2 % of its peak (measured 1.1 % / 1.2 %)."""
+    data = _sampled(2.5e-4)
+    data["controller"], data["actuator"] = dict(ctrl), dict(act)
+    sc = scenario_from_dict(data)
+    res, fast = stickslip.simulate(sc), stickslip.simulate(sc, engine="fast")
+    assert res.meta["engine"] == "contact" and len(fast.events) >= 4
+    assert [e.kind for e in res.events] == [e.kind for e in fast.events]
+    assert np.max(np.abs(res.omega_top - fast.omega_top)) < 0.05
+    assert np.max(np.abs(res.torque_top - fast.torque_top)) < 0.02 * np.max(np.abs(fast.torque_top))
