@@ -233,3 +233,12 @@ def _raw(path: Path, wob: float) -> dict:
     data = tomllib.loads(path.read_text())
     data["bit_rock"]["wob"] = wob
     return data
+
+
+def test_dask_rows_of_a_well_batch_are_the_local_rows():
+    pytest.importorskip("dask.distributed")
+    sc = scenario_from_dict(small_well(duration=4.0))
+    ov = {"wob_N": [80e3, 100e3, 120e3, 90e3], "well_friction_scale": [0.5, 1.0, 1.5, 1.2]}
+    local = stickslip.simulate_batch(sc, ov, workers=2, chunk_size=2)
+    dask = stickslip.simulate_batch(sc, ov, executor="dask", chunk_size=2)
+    assert local.equals(dask) and (local["status"] == "ok").all()
