@@ -119,6 +119,9 @@ def test_engine_choice_and_refusals():
     with pytest.raises(StickslipInputError, match="overrides.well_friction_scale"):
         stickslip.simulate_batch(paper, {"well_friction_scale": [1.0]})
     assert stickslip.simulate_batch(sc, {"wob_N": [1e5]}, timeseries=True).loc[0, "timeseries"]["t_s"][-1] == 2.0
+    # 10 000 s on the 10 ms grid x 21 nodes > 2e7 recorded node values: refused before any run starts
+    with pytest.raises(StickslipInputError, match="simulation.dt_out"):
+        stickslip.simulate_batch(sc.with_overrides(duration=10_000.0), {"wob_N": [1e5, 2e5]})
 
 
 def _scenario_file(tmp_path: Path, data: dict, name: str = "well.toml") -> Path:

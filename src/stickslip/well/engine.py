@@ -327,6 +327,11 @@ def check_contact(setup) -> object:
         raise StickslipInputError(f"engine: the contact engine does not support the top drive {type(top).__name__!r}")
     form = loop(setup.plant)
     time_step(setup.dt_out, setup.time_step, float(form.sample_time) if form.wrapped else 0.0)
+    n = setup.contact.n
+    points = int(round(setup.duration / setup.dt_out)) + 1
+    if points * n > MAX_NODE_VALUES:
+        raise fail("simulation.dt_out", f"the contact engine records all {n} nodes: {points} grid points x {n} "
+                   f"nodes exceed {MAX_NODE_VALUES:.0e} values; use a coarser dt_out", f"{setup.dt_out:g} s")
     return form
 
 
@@ -349,10 +354,6 @@ def simulate_setup(setup: ContactSetup) -> Result:
     top = setup.top
     h = time_step(setup.dt_out, setup.time_step, float(form.sample_time) if form.wrapped else 0.0)
     n = setup.contact.n
-    points = int(round(setup.duration / setup.dt_out)) + 1
-    if points * n > MAX_NODE_VALUES:
-        raise fail("simulation.dt_out", f"the contact engine records all {n} nodes: {points} grid points x {n} "
-                   f"nodes exceed {MAX_NODE_VALUES:.0e} values; use a coarser dt_out", f"{setup.dt_out:g} s")
     x0 = np.asarray(setup.x0, dtype=float)
     z0 = np.asarray(top.initial_state(), dtype=float) if (form.n_inner or form.wrapped) else None
     phi0 = np.concatenate([[0.0], -np.cumsum(x0[n:])])  # twists θ_i − θ_{i+1} of the plant state
