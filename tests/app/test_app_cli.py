@@ -79,3 +79,30 @@ def test_bare_numbers_take_the_display_unit():
     with pytest.raises(sf.FieldError) as err:
         sf.apply_fields(data, replace(f, drive="[controller"))
     assert err.value.field == "drive"
+
+
+def test_a_string_in_a_well_runs_on_the_contact_engine():
+    """The form keeps the [well] table and the app runs (and writes) the contact engine, as `simulate` does.
+
+    The check: the app's run equals ``stickslip.simulate(..., engine="contact")`` column by column and differs
+    from the bit-friction-only fast engine (the wellbore friction of Well A takes most of the surface torque).
+    """
+    pytest.importorskip("tomli_w")
+    import numpy as np
+
+    import stickslip
+    from stickslip.app import runs, scenario_form as sf
+    from stickslip.scenario import scenario_from_dict
+
+    data = tomllib.loads((ROOT / "scenarios" / "well-a-offbottom.toml").read_text())
+    data.setdefault("simulation", {})["duration"] = "3 s"
+    back = sf.apply_fields(data, sf.fields_from_dict(data))
+    assert back["simulation"]["engine"] == "contact" and back["well"] == data["well"]
+    scenario = scenario_from_dict(back, source="a")
+    assert runs.app_engine(scenario) == "contact"
+    run = runs.simulate(scenario)
+    direct = stickslip.simulate(scenario_from_dict(copy.deepcopy(back), source="a"), engine="contact")
+    assert run.result.meta["engine"] == "contact"
+    np.testing.assert_array_equal(run.result.torque_top, direct.torque_top)
+    fast = stickslip.simulate(scenario_from_dict(copy.deepcopy(back), source="a"), engine="fast")
+    assert np.max(np.abs(fast.torque_top - direct.torque_top)) > 1e3  # N·m: the wellbore's torque is missing

@@ -62,14 +62,19 @@ def metrics_of(result) -> dict[str, float]:
     return out
 
 
+def app_engine(scenario) -> str:
+    """The engine the app runs: ``"contact"`` for a string in a ``[well]`` (friction on every node), else ``"fast"``."""
+    return "contact" if scenario.spec.well is not None else "fast"
+
+
 def simulate(scenario) -> Run:
-    """Simulate on the fast engine (``stickslip.simulate(scenario, engine="fast")``)."""
+    """Simulate on :func:`app_engine` (``stickslip.simulate(scenario, engine=app_engine(scenario))``)."""
     import time
 
     import stickslip
 
     tic = time.perf_counter()
-    result = stickslip.simulate(scenario, engine="fast")
+    result = stickslip.simulate(scenario, engine=app_engine(scenario))
     return Run(result=result, metrics=metrics_of(result), elapsed_s=time.perf_counter() - tic)
 
 
@@ -112,7 +117,7 @@ class MapStudyOf:
     def __init__(self, scenario, x, y, name: str = "app-map") -> None:
         self.scenarios = [scenario]
         self.axes = {"x": x, "y": y}
-        self.engine = "fast"
+        self.engine = app_engine(scenario)
         self.metric = "ssi"
         self.name = name
         self.description = ""

@@ -227,7 +227,8 @@ def apply_fields(base: dict[str, Any], fields: Fields, units: str = "si") -> dic
     data["bit_rock"] = {**rock, "wob": wob}
     sim = dict(data.get("simulation", {}))
     sim["duration"] = _quantity(fields.duration, "time", units, "simulation.duration")
-    sim["engine"] = "fast"  # what the app runs; `stickslip simulate` then reproduces it exactly
+    # what the app runs (the contact engine for a string in a [well]); `stickslip simulate` reproduces it exactly
+    sim["engine"] = "contact" if data.get("well") is not None else "fast"
     data["simulation"] = sim
     return data
 
