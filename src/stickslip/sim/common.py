@@ -148,6 +148,83 @@ def _metric_point(t, om, u, r, T_end, settle_end, has_ref, acc):
         acc[6] = 1.0
 
 
+@njit(cache=True, inline="always")
+def _first_at_or_after(o_first, dt, cnt, t_lim):
+    """Index of the first of ``cnt`` grid points ``t_i = (o_first + i) dt`` with ``t_i >= t_lim``
+    (``cnt`` when none), with the times computed as the per-point loop computes them."""
+    if o_first * dt >= t_lim:
+        return 0
+    if (o_first + cnt - 1) * dt < t_lim:
+        return cnt
+    i = 0
+    while i < cnt and (o_first + i) * dt < t_lim:
+        i += 1
+    return i
+
+
+@njit(cache=True)
+def _metric_block(o_first, dt, om, uu, cnt, slip, r, T_end, settle_end, has_ref, acc):
+    """:func:`_metric_point` at ``cnt`` consecutive grid points ``t_i = (o_first + i) dt`` at once.
+
+    ``om[i]``, ``uu[i]``: bit speed [rad/s] (read only when ``slip``; 0 otherwise) and top torque [N·m].
+    The same accumulator as point by point (maxima and minima order-free, the second-half sum in time
+    order, the settling state from the last point outside the band), with branch-free loops over the
+    block instead of one call per point.
+    """
+    tq = acc[8]
+    for i in range(cnt):
+        a = abs(uu[i])
+        tq = a if a > tq else tq
+    acc[8] = tq
+    h = _first_at_or_after(o_first, dt, cnt, 0.5 * T_end)
+    if slip:
+        pk = acc[7]
+        for i in range(cnt):
+            v = om[i]
+            pk = v if v > pk else pk
+        acc[7] = pk
+        hi, lo, sm = acc[0], acc[1], acc[2]
+        for i in range(h, cnt):
+            v = om[i]
+            hi = v if v > hi else hi
+            lo = v if v < lo else lo
+        for i in range(h, cnt):
+            sm += om[i]
+        acc[0], acc[1], acc[2] = hi, lo, sm
+    elif cnt > 0:
+        if 0.0 > acc[7]:
+            acc[7] = 0.0
+        if h < cnt:
+            if 0.0 > acc[0]:
+                acc[0] = 0.0
+            if 0.0 < acc[1]:
+                acc[1] = 0.0
+    acc[3] += float(cnt - h)
+    if has_ref:
+        e = _first_at_or_after(o_first, dt, cnt, settle_end)
+        if e > 0:
+            band = 0.02 * abs(r)
+            k = -1
+            for i in range(e - 1, -1, -1):
+                v = om[i] if slip else 0.0
+                if abs(v - r) > band:
+                    k = i
+                    break
+            if k < 0:
+                if acc[9] > 0.5:
+                    acc[4] = o_first * dt  # the block's first point is back inside
+                    acc[9] = 0.0
+                acc[5] = 0.0
+            elif k < e - 1:
+                acc[4] = (o_first + k + 1) * dt  # first point back inside after the last excursion
+                acc[9] = 0.0
+                acc[5] = 0.0
+            else:
+                acc[9] = 1.0
+                acc[5] = 1.0
+            acc[6] = 1.0
+
+
 @njit(cache=True)
 def _finish_metrics(acc, stick_acc, n_stick, T_end, has_ref, status, metrics):
     """The batch metrics (columns of METRIC_NAMES) from the grid accumulators of :func:`_metric_point`."""

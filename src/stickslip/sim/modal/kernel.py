@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit, prange
 
 from stickslip.sim.common import (
-    PK_T, PK_W, _finish_metrics, _metric_point, _peak_max, _peak_sample, _peak_start, grown_buffers,
+    PK_T, PK_W, _finish_metrics, _metric_block, _metric_point, _peak_max, _peak_sample, _peak_start, grown_buffers,
 )
 from stickslip.sim.modal.algebra import _floor_log2, _from_phys, _rowval, _trailing_zeros, _write_eta
 from stickslip.sim.modal.constants import (
@@ -391,60 +391,63 @@ def _record_step(tb, out, wk, si, sf, grp):
 
 
 @njit(cache=True, inline="always")
+def _channel_sum(C, c, nr, N, im_idx, xi, r, base, i0, cnt, out):
+    """``out[i] = base + Σ_k (C[k] Re ξ_k + C[N + k] Im ξ_k) + C[2N] r (+ Σ_q C[2N+1+q] g_q)`` of channel
+    ``c`` at the step's interior points ``i0 … i0 + cnt − 1`` (the point index innermost: contiguous,
+    vectorised); the imaginary rows of real modes (zero) are skipped."""
+    cr = C[2 * N, c, i0 : i0 + cnt]
+    for i in range(cnt):
+        out[i] = base + cr[i] * r
+    for k in range(nr):
+        a = xi[k].real
+        ca = C[k, c, i0 : i0 + cnt]
+        if im_idx[k] >= 0:
+            b = xi[k].imag
+            cb = C[N + k, c, i0 : i0 + cnt]
+            for i in range(cnt):
+                out[i] += ca[i] * a + cb[i] * b
+        else:
+            for i in range(cnt):
+                out[i] += ca[i] * a
+
+
+@njit(cache=True, inline="always")
+def _channel_forcing(C, c, N, g, i0, cnt, out):
+    """The friction node values' part ``Σ_q C[2N+1+q] g_q`` of channel ``c`` added to ``out``."""
+    for q in range(NU):
+        gq = g[q]
+        cg = C[2 * N + 1 + q, c, i0 : i0 + cnt]
+        for i in range(cnt):
+            out[i] += cg[i] * gq
+
+
+@njit(cache=True, inline="always")
 def _interior_metrics(tb, run, wk, si, sf):
     """Interior output points of a long aligned step, for the metrics: the bit speed and the top torque
     straight from the step's start state through their real channel tables (``tb.Cint[s, k, c, i]``, see
-    ``prepare._metric_table``), O(N) per point, summed term by term over all points at once (the point
-    index innermost: contiguous and vectorised), then folded into the metrics in time order."""
+    ``prepare._metric_table``), O(N) per point, summed term by term over all points at once
+    (:func:`_channel_sum`), then folded into the metrics as one block
+    (:func:`~stickslip.sim.common._metric_block`)."""
     N = wk.xi.shape[0]
     mode = si[I_MODE]
     s = _table_of(mode)
     nr = tb.nr[s]
     j = si[I_LEVEL]
     r = sf[F_R]
-    xi, g = wk.xi, wk.g
     q_out = _q_out(tb)
     HJ = _finest(tb)
     cnt = (1 << (tb.a - j)) - 1
     i0 = tb.int_start[j]
-    i1 = i0 + cnt
     slip = mode != STICK
-    om, uu = wk.omb, wk.uub
     C = tb.Cint[s]
-    cr_u = C[2 * N, 1, i0:i1]
-    ur = tb.u_r * r
-    for i in range(cnt):
-        uu[i] = ur + cr_u[i] * r
-    for k in range(nr):
-        a = xi[k].real
-        b = xi[k].imag
-        ca = C[k, 1, i0:i1]
-        cb = C[N + k, 1, i0:i1]
-        for i in range(cnt):
-            uu[i] += ca[i] * a + cb[i] * b
+    om, uu = wk.omb, wk.uub
+    _channel_sum(C, 1, nr, N, tb.im_idx[s], wk.xi, r, tb.u_r * r, i0, cnt, uu)
     if slip:
-        cr_w = C[2 * N, 0, i0:i1]
-        for i in range(cnt):
-            om[i] = cr_w[i] * r
-        for k in range(nr):
-            a = xi[k].real
-            b = xi[k].imag
-            ca = C[k, 0, i0:i1]
-            cb = C[N + k, 0, i0:i1]
-            for i in range(cnt):
-                om[i] += ca[i] * a + cb[i] * b
-        for q in range(NU):
-            gq = g[q]
-            cw = C[2 * N + 1 + q, 0, i0:i1]
-            cu = C[2 * N + 1 + q, 1, i0:i1]
-            for i in range(cnt):
-                om[i] += cw[i] * gq
-                uu[i] += cu[i] * gq
-    o0 = si[I_TICK] // q_out
-    for i in range(cnt):
-        oi = o0 + 1 + i
-        _metric_point(oi * (q_out * HJ), om[i] if slip else 0.0, uu[i], r, run.T_end, run.settle_end, run.has_ref,
-                      wk.acc)
+        _channel_forcing(C, 1, N, wk.g, i0, cnt, uu)
+        _channel_sum(C, 0, nr, N, tb.im_idx[s], wk.xi, r, 0.0, i0, cnt, om)
+        _channel_forcing(C, 0, N, wk.g, i0, cnt, om)
+    _metric_block(si[I_TICK] // q_out + 1, q_out * HJ, om, uu, cnt, slip, r, run.T_end, run.settle_end,
+                  run.has_ref, wk.acc)
 
 
 @njit(cache=True, inline="always")

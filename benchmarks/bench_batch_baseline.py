@@ -1,0 +1,153 @@
+"""Per-run cost of a metrics-only batch now vs a baseline commit, measured in the same run.
+
+Usage::
+
+    .venv/bin/python benchmarks/bench_batch_baseline.py [--baseline 1ac7b9f] [--rounds 3] [--n 4000]
+
+The baseline's ``src/`` is exported with ``git archive BASELINE src`` into
+``$TMPDIR/stickslip-src-BASELINE`` (kept, so that its numba cache is compiled only on the first use:
+≈ 1–2 min of CPU) and imported in a fresh process (``PYTHONPATH``) with the same interpreter and
+packages as the working tree's ``src/``.  Each round runs one process per side, baseline then current,
+so that a change of machine load hits both alike; the best of all rounds per side is compared.
+
+Each process measures, on the §4.3 closed loop (``scenarios/paper-closed-loop.toml``, 100 s, 0.01 s
+metric grid), CPU time per run (``time.process_time``), best of ``--reps``:
+
+* ``kernel_us``: the modal batch kernel alone on one thread
+  (:func:`stickslip.sim.modal.run.batch_runs`, WOB and reference speed varied);
+* ``wob_only_us`` / ``wob_speed_us``: a chunk as batches run it
+  (:func:`stickslip.runs.chunks.run_chunk`, all numba threads) overriding WOB only, and WOB and speed;
+* ``batch_per_s``: :func:`stickslip.simulate_batch` of ``--n`` runs on all cores (wall clock).
+
+Rows are compared between the sides (largest metric difference of the WOB + speed chunk).  Writes
+JSON to stdout and ``benchmarks/results/batch_baseline.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+from common import ROOT, host, write_result
+
+CHILD = r"""
+import json, math, sys, time
+sys.path.insert(0, {bench!r})
+import numpy as np
+import stickslip
+from stickslip.model import plant
+from stickslip.sim.modal.prepare import prepare_fast
+from stickslip.sim.modal.run import batch_runs
+from stickslip.runs.chunks import run_chunk
+
+n, reps = {n}, {reps}
+sc = stickslip.load_scenario({scenario!r})
+rng = np.random.default_rng(0)
+wob = rng.uniform(60e3, 160e3, n)
+speed = rng.uniform(4.0, 14.0, n)
+model = prepare_fast(plant(sc.simulated_string()), sc.top_drive(), dt_out=sc.dt_out)
+wl, rl = [float(v) for v in wob], [float(v) for v in speed]
+
+def cpu_best(fn):
+    fn_small = fn
+    best = math.inf
+    out = None
+    for _ in range(reps):
+        c0 = time.process_time()
+        out = fn()
+        best = min(best, time.process_time() - c0)
+    return best, out
+
+batch_runs(model, sc.law, wl[:8], rl[:8], duration=sc.duration, parallel=False)
+k_s, k_out = cpu_best(lambda: batch_runs(model, sc.law, wl, rl, duration=sc.duration, parallel=False))
+res = {{"module": stickslip.__file__, "kernel_us": 1e6 * k_s / n}}
+for name, cols in (("wob_only_us", ["wob_N"]), ("wob_speed_us", ["wob_N", "omega_ref_rad_s"])):
+    vals = np.column_stack([wob, speed][: len(cols)])
+    run_chunk(sc, cols, vals[:64], "fast", threads=True)
+    s, rows = cpu_best(lambda: run_chunk(sc, cols, vals, "fast", threads=True))
+    res[name] = 1e6 * s / n
+res["rows"] = [[r[k] for k in ("peak_bit_rad_s", "ssi", "stick_fraction", "n_stick_events", "settling_time_s",
+                               "peak_torque_top_Nm")] for r in rows[:200]]
+ov = {{"wob_N": wob, "omega_ref_rad_s": speed}}
+stickslip.simulate_batch(sc, {{k: v[:16] for k, v in ov.items()}}, engine="fast", chunk_size=1)
+t0 = time.perf_counter()
+df = stickslip.simulate_batch(sc, ov, engine="fast")
+res["batch_per_s"] = n / (time.perf_counter() - t0)
+res["failed"] = int((df["status"] != "ok").sum())
+print(json.dumps(res))
+"""
+
+
+def export(commit: str) -> Path:
+    """``src/`` of ``commit`` in a kept folder (``git archive``), its path."""
+    full = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short=12", commit], capture_output=True,
+                          text=True, check=True).stdout.strip()
+    dest = Path(tempfile.gettempdir()) / f"stickslip-src-{full}"
+    if not (dest / "src" / "stickslip" / "__init__.py").is_file():
+        dest.mkdir(parents=True, exist_ok=True)
+        archive = subprocess.run(["git", "-C", str(ROOT), "archive", full, "src"], capture_output=True, check=True)
+        subprocess.run(["tar", "-x", "-C", str(dest)], input=archive.stdout, check=True)
+    return dest / "src"
+
+
+def child(src: Path, n: int, reps: int) -> dict:
+    """One measurement in a fresh process with ``src`` first on the import path."""
+    code = CHILD.format(bench=str(ROOT / "benchmarks"), scenario=str(ROOT / "scenarios" / "paper-closed-loop.toml"),
+                        n=n, reps=reps)
+    env = dict(os.environ, PYTHONPATH=str(src))
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    if out.returncode:
+        raise SystemExit(out.stderr)
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    if Path(res["module"]).resolve().parents[1] != src.resolve():
+        raise SystemExit(f"the child imported {res['module']}, not {src}")
+    return res
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--baseline", default="1ac7b9f", help="commit to compare against (default: 1ac7b9f)")
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--n", type=int, default=4000)
+    ap.add_argument("--reps", type=int, default=3)
+    args = ap.parse_args()
+    old_src, new_src = export(args.baseline), ROOT / "src"
+    load0 = os.getloadavg()
+    rounds = []
+    for _ in range(args.rounds):
+        rounds.append({"baseline": child(old_src, args.n, args.reps), "current": child(new_src, args.n, args.reps)})
+        print(json.dumps({k: {q: v for q, v in r.items() if q != "rows"} for k, r in rounds[-1].items()}),
+              file=sys.stderr)
+    best = {}
+    for side in ("baseline", "current"):
+        best[side] = {key: min(r[side][key] for r in rounds) for key in ("kernel_us", "wob_only_us", "wob_speed_us")}
+        best[side]["batch_per_s"] = max(r[side]["batch_per_s"] for r in rounds)
+    diff = max(abs(a - b) for ra, rb in zip(rounds[0]["baseline"]["rows"], rounds[0]["current"]["rows"])
+               for a, b in zip(ra, rb) if a == a and b == b)
+    out = {
+        "benchmark": "batch_baseline",
+        "host": host(),
+        "load_average_start": load0,
+        "load_average_end": os.getloadavg(),
+        "settings": {"baseline": args.baseline, "baseline_src": str(old_src), "rounds": args.rounds, "n": args.n,
+                     "reps": args.reps},
+        "best": best,
+        "speed-up": {
+            "kernel": best["baseline"]["kernel_us"] / best["current"]["kernel_us"],
+            "wob_only": best["baseline"]["wob_only_us"] / best["current"]["wob_only_us"],
+            "wob_speed": best["baseline"]["wob_speed_us"] / best["current"]["wob_speed_us"],
+            "batch_throughput": best["current"]["batch_per_s"] / best["baseline"]["batch_per_s"],
+        },
+        "max_row_difference": float(diff),
+        "rounds": [{k: {q: v for q, v in r.items() if q != "rows"} for k, r in rd.items()} for rd in rounds],
+    }
+    write_result("batch_baseline", out)
+
+
+if __name__ == "__main__":
+    main()
