@@ -18,11 +18,19 @@ All three in the same process, on the same scenario, against a tight-tolerance s
   at several tolerances; "comparable accuracy" is the loosest one whose bit-speed error is
   within the 1e-3 rad/s accuracy target, "matched accuracy" the loosest one at least as
   accurate as the fast engine.
+* ``numbalsoda_dop853`` (open loop only, when ``numbalsoda`` is installed: an optional peer whose
+  build needs a Fortran compiler): NumbaLSODA's compiled DOP853 with event location by the driver in
+  ``peer_numbalsoda.py``, at several tolerances, and its ratio at matched accuracy; also the time spent
+  inside its DOP853 calls at that tolerance (the rest is the Python event driver).
+* ``lower_bound``: the run's arithmetic (flops) and output bytes over this machine's GEMM flop rate and
+  array-fill rate, measured in the same run (:func:`lower_bound`), and the API's ratio to it.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import time
 
 import numpy as np
@@ -38,6 +46,7 @@ from stickslip.sim.inputs import TorqueSchedule
 TARGET_RATIO = 50.0
 TARGET_ERROR = 1e-3
 PLAIN_TOLERANCES = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10)
+NUMBALSODA_TOLERANCES = (1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12)
 
 
 # --------------------------------------------------------------------------- plain scipy solver
@@ -145,6 +154,100 @@ def plain_scipy(plant, law, wob, top, duration, dt_out, rtol, atol, mats=None):
     return grid, out
 
 
+# --------------------------------------------------------------------------- lower bound
+
+
+def machine_peaks(n_out: int, n_cols: int, reps: int = 30) -> dict:
+    """This machine's rates for the bound, measured now on one thread: a numpy GEMM's flop rate
+    (256 × 256, L2-resident like the engine's tables) and the rate of allocating and filling an array of
+    the run's output size (``n_cols × n_out`` float64, as a Result's columns are produced)."""
+    from threadpoolctl import threadpool_limits
+
+    rng = np.random.default_rng(0)
+    a, b = rng.random((256, 256)), rng.random((256, 256))
+    with threadpool_limits(1):
+        a @ b
+        t_gemm, _ = best_of(lambda: a @ b, reps)
+
+    def fill():
+        out = np.empty((n_cols, n_out))
+        out.fill(1.0)
+        return out
+
+    t_fill, _ = best_of(fill, reps)
+    return {"gemm_flop_per_s": 2 * 256**3 / t_gemm, "fill_bytes_per_s": n_cols * n_out * 8 / t_fill}
+
+
+def lower_bound(res, model, n_channels: int, peaks: dict) -> dict:
+    """Arithmetic and memory lower bound of one run (the fast engine's method, counted generously low).
+
+    Flops: at every output point each linear output channel is a dot product with the real modal row and
+    the step's inputs ``[η (N), r, g (NU)]`` (2 flops per term) plus the bit torque from the law (≈ 10);
+    per accepted step the end update ``2N(2 + NU)``, the free response at the N_EVAL evaluation points
+    ``4 N_EVAL N`` and one Newton solve of the ``NU − 1`` collocation unknowns ``2 (NU − 1)^3``.
+    Bytes: the columns written (the shared time grid excluded).  Time: ``max(flops / GEMM rate, bytes /
+    fill rate)`` — either alone would take at least that long.
+    """
+    from stickslip.sim.modal.constants import N_EVAL, NU
+
+    N = model.N
+    n_out = res.t.size
+    per_point = 2 * (N + 1 + NU) * n_channels + 10
+    per_step = 2 * N * (2 + NU) + 4 * N_EVAL * N + 2 * (NU - 1) ** 3
+    flops = n_out * per_point + res.meta["n_steps"] * per_step
+    n_bytes = 8 * n_out * (len(res.columns) - 1)
+    t_flops = flops / peaks["gemm_flop_per_s"]
+    t_bytes = n_bytes / peaks["fill_bytes_per_s"]
+    return {"flops": flops, "bytes": n_bytes, "flops_time_s": t_flops, "bytes_time_s": t_bytes,
+            "bound_s": max(t_flops, t_bytes), **peaks}
+
+
+def fast_lower_bound(p, top, res, dt: float) -> dict | None:
+    """:func:`lower_bound` of a modal-engine run (None for a run of the Runge–Kutta engine)."""
+    from stickslip.sim.modal.output import _channel_set
+    from stickslip.sim.modal.prepare import prepare_fast
+
+    if res.meta.get("method") == "rk":
+        return None
+    model = prepare_fast(p, top, dt_out=dt)
+    chan = _channel_set(model, top)
+    n_channels = model.m + model.k if chan is None else int(chan[1].shape[2])
+    return lower_bound(res, model, n_channels, machine_peaks(res.t.size, len(res.columns) - 1))
+
+
+# --------------------------------------------------------------------------- optional peer
+
+
+def numbalsoda_peer(p, law, wob, top, T, dt, truth, err_fast, t_fast, reps) -> dict | None:
+    """NumbaLSODA's DOP853 on an open loop (``peer_numbalsoda.py``) at several tolerances, and the ratio
+    at matched accuracy (the loosest tolerance at least as accurate as the fast engine); None when
+    NumbaLSODA is not installed or the run is not an open loop with constant pieces."""
+    import peer_numbalsoda
+
+    if not (peer_numbalsoda.available() and isinstance(top, TorqueSchedule)):
+        return None
+    if wob.breakpoints(0.0, T) or top.schedule.breakpoints(0.0, T):
+        return None
+    peer = peer_numbalsoda.NumbaLsodaOpenLoop(p, law, wob, top.schedule, T, dt)
+    peer.run(1e-6, 1e-6)  # compiled
+    runs = []
+    for tol in NUMBALSODA_TOLERANCES:
+        t_peer, z = best_of(lambda tol=tol: peer.run(tol, tol), max(3, reps // 5))
+        runs.append({"rtol": tol, "atol": tol, "time_s": t_peer,
+                     "max_bit_speed_error_rad_s": float(np.max(np.abs(z[:, p.bit] - truth)))})
+    matched = next((c for c in runs if c["max_bit_speed_error_rad_s"] <= err_fast), None)
+    out = {"runs": runs, "matched": matched, "matched_over_fast": None if matched is None else matched["time_s"] / t_fast}
+    if matched is not None:
+        # the time inside the DOP853 calls (the rest is the Python event driver), best of the same reps
+        calls = []
+        for _ in range(max(3, reps // 5)):
+            peer.run(matched["rtol"], matched["atol"])
+            calls.append(peer.in_calls_s)
+        out["in_dop853_calls_s"] = min(calls)
+        out["in_dop853_calls_over_fast"] = min(calls) / t_fast
+    return out
+
+
 # --------------------------------------------------------------------------- measurement
 
 
@@ -177,6 +280,8 @@ def measure(name: str, reps: int) -> dict:
     err_api = float(np.max(np.abs(res_api.omega_bit - truth)))
     err_fast = float(np.max(np.abs(res_fast.omega_bit - truth)))
 
+    bound = fast_lower_bound(p, top, res_api, dt)
+
     t_ref, res_ref = best_of(lambda: simulate_hybrid(*args, dt_out=dt, x0=x0), max(3, reps // 5))
     err_ref = float(np.max(np.abs(res_ref.omega_bit - truth)))
 
@@ -188,6 +293,7 @@ def measure(name: str, reps: int) -> dict:
         assert np.allclose(grid, tight.t)
         plain.append({"rtol": tol, "atol": tol, "time_s": t_plain,
                       "max_bit_speed_error_rad_s": float(np.max(np.abs(z[:, p.bit] - truth)))})
+    peer = numbalsoda_peer(p, law, wob, top, T, dt, truth, err_fast, t_fast, reps)
     comparable = next((c for c in plain if c["max_bit_speed_error_rad_s"] <= TARGET_ERROR), None)
     matched = next((c for c in plain if c["max_bit_speed_error_rad_s"] <= err_fast), None)
 
@@ -212,12 +318,19 @@ def measure(name: str, reps: int) -> dict:
                                                 default=0.0)),
             "same_events": [e.kind for e in res_fast.events] == [e.kind for e in tight.events],
             "steps": res_fast.meta["n_steps"],
+            "irregular_steps": res_fast.meta["n_irregular"],
+            "events": len(res_fast.events),
+            "time_per_step_s": t_fast / res_fast.meta["n_steps"],
             "rejected_steps": res_fast.meta["n_rejected"],
             "largest_step_s": res_fast.meta["h_s"],
             "error_bound_rad_s": res_fast.meta["error_bound_rad_s"],
         },
+        "lower_bound": bound,
+        "api_over_lower_bound": None if bound is None else t_api / bound["bound_s"],
+        "fast_over_lower_bound": None if bound is None else t_fast / bound["bound_s"],
         "reference": {"rtol": 1e-8, "atol": 1e-8, "time_s": t_ref, "max_bit_speed_error_rad_s": err_ref},
         "plain_scipy": plain,
+        "numbalsoda_dop853": peer,
         "plain_scipy_comparable": comparable,
         "plain_scipy_matched": matched,
         "ratios": {
@@ -242,12 +355,16 @@ def main() -> None:
     out = {
         "benchmark": "single",
         "host": host(),
+        "load_average": os.getloadavg(),
         "targets": {"plain_over_fast": TARGET_RATIO, "max_bit_speed_error_rad_s": TARGET_ERROR},
         "headline": {
             "scenario": head["scenario"],
             "fast_s": head["fast"]["time_s"],
             "api_s": head["fast"]["api_time_s"],
             "fast_error_rad_s": head["fast"]["max_bit_speed_error_rad_s"],
+            "lower_bound_s": head["lower_bound"]["bound_s"] if head["lower_bound"] else None,
+            "api_over_lower_bound": head["api_over_lower_bound"],
+            "meets_lower_bound_target": (head["api_over_lower_bound"] or math.inf) <= 3.0,
             "reference_s": head["reference"]["time_s"],
             "reference_over_fast": head["ratios"]["reference_over_fast"],
             # reading 1: plain scipy loosened until it just meets the 1e-3 rad/s target
@@ -263,6 +380,13 @@ def main() -> None:
         },
         "cases": cases,
     }
+    by_name = {c["scenario"]: c for c in cases}
+    if {"paper-closed-loop", "paper-open-loop"} <= set(by_name):
+        # open loop (stick-slip: events) against closed loop, engine time per step
+        ol = by_name["paper-open-loop"]
+        out["open_loop_numbalsoda_matched_over_fast"] = (ol["numbalsoda_dop853"] or {}).get("matched_over_fast")
+        out["open_over_closed_per_step"] = (by_name["paper-open-loop"]["fast"]["time_per_step_s"]
+                                            / by_name["paper-closed-loop"]["fast"]["time_per_step_s"])
     write_result("single", out)
 
 

@@ -12,6 +12,7 @@ RUNS = [
     ["bench_size.py"],
     ["bench_batch.py", "--n", "10000", "--engine", "fast", "--dask"],
     ["bench_batch_overrides.py"],
+    ["bench_batch_baseline.py"],
     ["bench_varied_plants.py"],
     ["bench_estimation_scale.py"],
     ["bench_contact.py"],
