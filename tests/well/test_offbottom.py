@@ -102,10 +102,10 @@ def _published_scheme(data: dict, duration: float = 120.0) -> dict:
     friction = data["well"]["friction"]["open"]
     run = upwind_offbottom(
         sections, lambda x: np.radians(np.interp(x, [0, 1500, 2100, 3110], [0, 0, 60, 60])),
-        mu_s=friction["static"], f_rat=friction["kinetic"] / friction["static"], o_thres=1.5,
-        top_inertia=2900.0, kp=data["controller"]["kp"], ki=data["controller"]["ki"],
-        setpoint=lambda t: speeds[np.searchsorted(times, t, side="right") - 1], damping_rate=rates,
-        duration=duration)
+        friction={"mu_s": friction["static"], "f_rat": friction["kinetic"] / friction["static"], "o_thres": 1.5},
+        top_drive={"inertia": 2900.0, "kp": data["controller"]["kp"], "ki": data["controller"]["ki"],
+                   "setpoint": lambda t: speeds[np.searchsorted(times, t, side="right") - 1]},
+        damping_rate=rates, duration=duration)
     return run
 
 

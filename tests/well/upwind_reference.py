@@ -26,9 +26,8 @@ import math
 import numpy as np
 
 
-def upwind_offbottom(sections, inclination, mu_s: float, f_rat: float, o_thres: float, top_inertia: float,
-                     kp: float, ki: float, setpoint, damping_rate, duration: float, cell: float = 10.0,
-                     g: float = 9.80665, cfl: float = 0.99) -> dict:
+def upwind_offbottom(sections, inclination, friction: dict, top_drive: dict, damping_rate, duration: float,
+                     cell: float = 10.0, g: float = 9.80665, cfl: float = 0.99) -> dict:
     """Simulate an off-bottom start-up by the upwind scheme of Aarsnes & Shor (2018, sec. 3).
 
     Parameters
@@ -37,12 +36,12 @@ def upwind_offbottom(sections, inclination, mu_s: float, f_rat: float, o_thres: 
         Top to bottom: ``L`` [m], ``od``, ``id`` [m], ``G`` [Pa], ``rho`` [kg/m³].
     inclination : callable
         Inclination [rad] at measured depth [m] (vectorised).
-    mu_s, f_rat, o_thres : float
-        Static friction factor [-], kinetic/static ratio [-], threshold speed [rad/s].
-    top_inertia, kp, ki : float
-        Top-drive inertia [kg·m²] and PI gains [N·m·s/rad], [N·m/rad] on ``ω_sp − ω_TD``.
-    setpoint : callable
-        Speed set-point [rad/s] at time t [s].
+    friction : dict
+        ``mu_s`` static friction factor [-], ``f_rat`` kinetic/static ratio [-], ``o_thres`` threshold speed
+        [rad/s].
+    top_drive : dict
+        ``inertia`` [kg·m²], PI gains ``kp`` [N·m·s/rad] and ``ki`` [N·m/rad] on ``ω_sp − ω_TD``, and
+        ``setpoint``, a callable giving the speed set-point [rad/s] at time t [s].
     damping_rate : sequence of float
         Distributed damping ``d`` [1/s] per section (torque ``d ρ J ω`` per metre).
     duration, cell : float
@@ -55,6 +54,8 @@ def upwind_offbottom(sections, inclination, mu_s: float, f_rat: float, o_thres: 
     dict
         ``t`` [s], ``torque`` (motor torque [N·m]) and ``omega_bit`` [rad/s], one sample per step.
     """
+    mu_s, f_rat, o_thres = friction["mu_s"], friction["f_rat"], friction["o_thres"]
+    kp, ki, setpoint = top_drive["kp"], top_drive["ki"], top_drive["setpoint"]
     c = [math.sqrt(s["G"] / s["rho"]) for s in sections]
     n = [max(1, math.ceil(s["L"] / cell)) for s in sections]
     dx = [s["L"] / k for s, k in zip(sections, n)]
@@ -101,5 +102,5 @@ def upwind_offbottom(sections, inclination, mu_s: float, f_rat: float, o_thres: 
             s["a"] = a - nu * da - dt * src
             s["b"] = b + nu * db - dt * src
         tau_0 = secs[0]["Z"] * 0.5 * (secs[0]["a"][0] - secs[0]["b"][0])
-        w_td += dt / top_inertia * (tau_m - tau_0)
+        w_td += dt / top_drive["inertia"] * (tau_m - tau_0)
     return {"t": t, "torque": torque, "omega_bit": omega_bit, "dt": dt}
