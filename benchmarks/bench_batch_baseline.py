@@ -19,6 +19,12 @@ metric grid), CPU time per run (``time.process_time``), best of ``--reps``:
   (:func:`stickslip.runs.chunks.run_chunk`, all numba threads) overriding WOB only, and WOB and speed;
 * ``batch_per_s``: :func:`stickslip.simulate_batch` of ``--n`` runs on all cores (wall clock).
 
+With ``--api`` each process measures only what a user calls, so that a baseline from before the
+batch machinery of ``stickslip.runs`` existed can be compared (the issue's "today": ``--baseline
+8b29831``, the commit before the engine contract): :func:`stickslip.simulate_batch` of ``--n`` runs
+overriding WOB only (``api_wob_only_us``) and WOB and speed (``api_wob_speed_us``), CPU time of the
+whole process per run (all threads), and the throughput by the wall clock.
+
 Rows are compared between the sides (largest metric difference of the WOB + speed chunk).  Writes
 JSON to stdout and ``benchmarks/results/batch_baseline.json``.
 """
@@ -30,10 +36,9 @@ import json
 import os
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
-from common import ROOT, host, write_result
+from common import ROOT, export, host, write_result
 
 CHILD = r"""
 import json, math, sys, time
@@ -83,21 +88,38 @@ print(json.dumps(res))
 """
 
 
-def export(commit: str) -> Path:
-    """``src/`` of ``commit`` in a kept folder (``git archive``), its path."""
-    full = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short=12", commit], capture_output=True,
-                          text=True, check=True).stdout.strip()
-    dest = Path(tempfile.gettempdir()) / f"stickslip-src-{full}"
-    if not (dest / "src" / "stickslip" / "__init__.py").is_file():
-        dest.mkdir(parents=True, exist_ok=True)
-        archive = subprocess.run(["git", "-C", str(ROOT), "archive", full, "src"], capture_output=True, check=True)
-        subprocess.run(["tar", "-x", "-C", str(dest)], input=archive.stdout, check=True)
-    return dest / "src"
+API_CHILD = r"""
+import json, math, sys, time
+import numpy as np
+import stickslip
+
+n, reps = {n}, {reps}
+sc = stickslip.load_scenario({scenario!r})
+rng = np.random.default_rng(0)
+wob = rng.uniform(60e3, 160e3, n)
+speed = rng.uniform(4.0, 14.0, n)
+res = {{"module": stickslip.__file__}}
+for name, ov in (("api_wob_only_us", {{"wob_N": wob}}), ("api_wob_speed_us", {{"wob_N": wob, "omega_ref_rad_s": speed}})):
+    stickslip.simulate_batch(sc, {{k: v[:64] for k, v in ov.items()}}, engine="fast")
+    best_cpu, best_wall = math.inf, math.inf
+    for _ in range(reps):
+        c0, t0 = time.process_time(), time.perf_counter()
+        df = stickslip.simulate_batch(sc, ov, engine="fast")
+        best_cpu = min(best_cpu, time.process_time() - c0)
+        best_wall = min(best_wall, time.perf_counter() - t0)
+    res[name] = 1e6 * best_cpu / n
+    res[name.replace("_us", "_per_s")] = n / best_wall
+    res["failed"] = int((df["status"] != "ok").sum()) if "status" in df else 0
+res["rows"] = df[["peak_bit_rad_s", "ssi", "stick_fraction"]].to_numpy()[:200].tolist()
+print(json.dumps(res))
+"""
+API_KEYS = ("api_wob_only_us", "api_wob_speed_us")
+KERNEL_KEYS = ("kernel_us", "wob_only_us", "wob_speed_us")
 
 
-def child(src: Path, n: int, reps: int) -> dict:
+def child(src: Path, n: int, reps: int, api: bool = False) -> dict:
     """One measurement in a fresh process with ``src`` first on the import path."""
-    code = CHILD.format(bench=str(ROOT / "benchmarks"), scenario=str(ROOT / "scenarios" / "paper-closed-loop.toml"),
+    code = (API_CHILD if api else CHILD).format(bench=str(ROOT / "benchmarks"), scenario=str(ROOT / "scenarios" / "paper-closed-loop.toml"),
                         n=n, reps=reps)
     env = dict(os.environ, PYTHONPATH=str(src))
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
@@ -112,6 +134,7 @@ def child(src: Path, n: int, reps: int) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--baseline", default="1ac7b9f", help="commit to compare against (default: 1ac7b9f)")
+    ap.add_argument("--api", action="store_true", help="measure stickslip.simulate_batch only (any baseline)")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--n", type=int, default=4000)
     ap.add_argument("--reps", type=int, default=3)
@@ -120,33 +143,32 @@ def main() -> None:
     load0 = os.getloadavg()
     rounds = []
     for _ in range(args.rounds):
-        rounds.append({"baseline": child(old_src, args.n, args.reps), "current": child(new_src, args.n, args.reps)})
+        rounds.append({side: child(src, args.n, args.reps, args.api)
+                       for side, src in (("baseline", old_src), ("current", new_src))})
         print(json.dumps({k: {q: v for q, v in r.items() if q != "rows"} for k, r in rounds[-1].items()}),
               file=sys.stderr)
-    best = {}
-    for side in ("baseline", "current"):
-        best[side] = {key: min(r[side][key] for r in rounds) for key in ("kernel_us", "wob_only_us", "wob_speed_us")}
-        best[side]["batch_per_s"] = max(r[side]["batch_per_s"] for r in rounds)
+    keys = API_KEYS if args.api else KERNEL_KEYS
+    rate = [k.replace("_us", "_per_s") for k in keys] if args.api else ["batch_per_s"]
+    best = {side: {key: min(r[side][key] for r in rounds) for key in keys} for side in ("baseline", "current")}
+    for side in best:
+        best[side].update({key: max(r[side][key] for r in rounds) for key in rate})
+    speed_up = {key: best["baseline"][key] / best["current"][key] for key in keys}
+    speed_up.update({key: best["current"][key] / best["baseline"][key] for key in rate})
     diff = max(abs(a - b) for ra, rb in zip(rounds[0]["baseline"]["rows"], rounds[0]["current"]["rows"])
                for a, b in zip(ra, rb) if a == a and b == b)
     out = {
-        "benchmark": "batch_baseline",
+        "benchmark": "batch_baseline_api" if args.api else "batch_baseline",
         "host": host(),
         "load_average_start": load0,
         "load_average_end": os.getloadavg(),
         "settings": {"baseline": args.baseline, "baseline_src": str(old_src), "rounds": args.rounds, "n": args.n,
-                     "reps": args.reps},
+                     "reps": args.reps, "api": args.api},
         "best": best,
-        "speed-up": {
-            "kernel": best["baseline"]["kernel_us"] / best["current"]["kernel_us"],
-            "wob_only": best["baseline"]["wob_only_us"] / best["current"]["wob_only_us"],
-            "wob_speed": best["baseline"]["wob_speed_us"] / best["current"]["wob_speed_us"],
-            "batch_throughput": best["current"]["batch_per_s"] / best["baseline"]["batch_per_s"],
-        },
+        "speed-up": speed_up,
         "max_row_difference": float(diff),
         "rounds": [{k: {q: v for q, v in r.items() if q != "rows"} for k, r in rd.items()} for rd in rounds],
     }
-    write_result("batch_baseline", out)
+    write_result(out["benchmark"], out)
 
 
 if __name__ == "__main__":

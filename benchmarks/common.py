@@ -6,6 +6,8 @@ import json
 import math
 import os
 import platform
+import subprocess
+import tempfile
 import time
 from pathlib import Path
 
@@ -38,3 +40,15 @@ def write_result(name: str, out: dict) -> None:
     print(text)
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / f"{name}.json").write_text(text + "\n")
+
+
+def export(commit: str) -> Path:
+    """``src/`` of ``commit`` in a kept folder (``git archive``), its path."""
+    full = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short=12", commit], capture_output=True,
+                          text=True, check=True).stdout.strip()
+    dest = Path(tempfile.gettempdir()) / f"stickslip-src-{full}"
+    if not (dest / "src" / "stickslip" / "__init__.py").is_file():
+        dest.mkdir(parents=True, exist_ok=True)
+        archive = subprocess.run(["git", "-C", str(ROOT), "archive", full, "src"], capture_output=True, check=True)
+        subprocess.run(["tar", "-x", "-C", str(dest)], input=archive.stdout, check=True)
+    return dest / "src"

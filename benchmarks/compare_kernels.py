@@ -3,8 +3,10 @@ throughput.
 
 Usage::
 
-    git worktree add /tmp/old-kernel 8b29831      # the kernel before the engine contract (tag pre-contract); once
-    python benchmarks/compare_kernels.py --old /tmp/old-kernel/src [--rounds 4] [--reps 200] [--n 4000]
+    python benchmarks/compare_kernels.py [--old 8b29831] [--rounds 4] [--reps 200] [--n 4000]
+
+``--old`` is a commit (its ``src/`` exported once with ``git archive`` into ``$TMPDIR``; default
+8b29831, the kernel before the engine contract) or a ``src/`` directory.
 
 Each round runs one fresh process per kernel, old then new (so that a loaded, shared machine
 affects both alike), with the same interpreter and packages; each process measures
@@ -27,7 +29,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from common import ROOT, host, write_result
+from common import ROOT, export, host, write_result
 
 CHILD = r"""
 import json, sys, time
@@ -70,11 +72,13 @@ def child(src: str, reps: int, n: int) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--old", required=True, help="src/ directory of the old kernel (e.g. a pre-contract worktree)")
+    ap.add_argument("--old", default="8b29831", help="commit or src/ directory of the old kernel (default 8b29831)")
     ap.add_argument("--rounds", type=int, default=4)
     ap.add_argument("--reps", type=int, default=200)
     ap.add_argument("--n", type=int, default=4000)
     args = ap.parse_args()
+    if not Path(args.old).is_dir():
+        args.old = str(export(args.old))
     new_src = str(ROOT / "src")
     rounds = []
     for _ in range(args.rounds):

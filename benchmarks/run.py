@@ -13,6 +13,8 @@ RUNS = [
     ["bench_batch.py", "--n", "10000", "--engine", "fast", "--dask"],
     ["bench_batch_overrides.py"],
     ["bench_batch_baseline.py"],
+    ["bench_batch_baseline.py", "--api", "--baseline", "8b29831", "--n", "10000"],
+    ["compare_kernels.py"],
     ["bench_varied_plants.py"],
     ["bench_estimation_scale.py"],
     ["bench_contact.py"],

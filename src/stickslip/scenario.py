@@ -246,7 +246,9 @@ class SimulationSpec(_Strict):
     dt_out: Annotated[Time, Positive] = 0.01
     rtol: Annotated[Number, Field(gt=0, le=1e-3)] = 1e-8
     atol: Annotated[Number, Field(gt=0, le=1e-2)] = 1e-8
-    engine: Literal["reference", "fast"] = "reference"
+    #: ``"contact"`` (friction against the wellbore at every node) needs a ``[well]`` table, and is the
+    #: default of a scenario with one that sets no engine (:func:`stickslip.api.default_engine`).
+    engine: Literal["reference", "fast", "contact"] = "reference"
 
     @model_validator(mode="after")
     def _grid(self) -> "SimulationSpec":
@@ -319,6 +321,9 @@ class ScenarioSpec(_Strict):
         if (self.top_drive is None) == (self.controller is None):
             got = "neither" if self.top_drive is None else "both"
             raise ValueError(f"give exactly one of [top_drive] (open-loop torque) or [controller], got {got}")
+        if self.simulation.engine == "contact" and self.well is None:
+            raise ValueError("simulation.engine: 'contact' (friction against the wellbore) needs a [well] table, "
+                             "got none")
         return self
 
 
@@ -377,8 +382,10 @@ def _checked_settings(current: Mapping, spec: "ScenarioSpec", changes: dict[str,
         raise fail("dt_out", f"must be > 0 and <= duration ({duration} s)", dt_out)
     if ("duration" in changes or "dt_out" in changes) and duration / dt_out > MAX_OUTPUT_POINTS:
         raise fail("dt_out", f"duration/dt_out asks for more than {MAX_OUTPUT_POINTS} output points", dt_out)
-    if "engine" in merged and merged["engine"] not in ("reference", "fast"):
-        raise fail("engine", "must be 'reference' or 'fast'", merged["engine"])
+    if "engine" in merged and merged["engine"] not in ("reference", "fast", "contact"):
+        raise fail("engine", "must be 'reference', 'fast' or 'contact'", merged["engine"])
+    if merged.get("engine") == "contact" and spec.well is None:
+        raise fail("engine", "'contact' needs a [well] table", merged["engine"])
     return merged
 
 
@@ -469,7 +476,7 @@ class Scenario:
 
     @property
     def engine(self) -> str:
-        """Default engine of the scenario: ``"reference"`` or ``"fast"``."""
+        """Engine setting of the scenario: ``"reference"``, ``"fast"`` or ``"contact"`` (see :func:`stickslip.api.default_engine`)."""
         return str(self._setting("engine"))
 
     def plant(self) -> Plant:

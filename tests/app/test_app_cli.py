@@ -98,6 +98,9 @@ def test_a_string_in_a_well_runs_on_the_contact_engine():
     data.setdefault("simulation", {})["duration"] = "3 s"
     back = sf.apply_fields(data, sf.fields_from_dict(data))
     assert back["simulation"]["engine"] == "contact" and back["well"] == data["well"]
+    # the set-point staircase (a 51-step schedule table) survives the one-line form field
+    assert isinstance(data["controller"]["reference"], dict)
+    assert back["controller"]["reference"] == data["controller"]["reference"]
     scenario = scenario_from_dict(back, source="a")
     assert runs.app_engine(scenario) == "contact"
     run = runs.simulate(scenario)

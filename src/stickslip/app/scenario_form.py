@@ -136,9 +136,22 @@ def _value_text(value: Any) -> str:
         return value
     if isinstance(value, (int, float)):
         return repr(value)
-    import tomli_w
+    return _inline(value)
 
-    return tomli_w.dumps({"x": value}).split("=", 1)[1].strip()
+
+def _inline(value: Any) -> str:
+    """A TOML value on one line (tables inline, so that a schedule such as ``{t = [...], value = [...]}`` fits a field)."""
+    import json
+
+    if isinstance(value, dict):
+        return "{ " + ", ".join(f"{json.dumps(str(k))} = {_inline(v)}" for k, v in value.items()) + " }"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_inline(v) for v in value) + "]"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(value)
+    return json.dumps(str(value))  # a JSON string is a TOML basic string
 
 
 def fields_from_dict(data: dict[str, Any]) -> Fields:
