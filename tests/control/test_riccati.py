@@ -18,7 +18,8 @@ import scipy.linalg
 
 from stickslip.control import InternalModel, augmented_plant, design_lqr, kalman_observer
 from stickslip.control.riccati import (
-    SIGN_MIN_STATES, THREADS_ENV, RiccatiFailure, care_residual, design_threads, matrix_sign, solve_care,
+    RESIDUAL_MAX, SIGN_MIN_STATES, THREADS_ENV, RiccatiFailure, care_residual, design_threads, matrix_sign,
+    newton_refine, solve_care,
 )
 from stickslip.model import GeometryDamping, Section, build_string, plant, preset
 
@@ -119,3 +120,51 @@ def test_design_threads(monkeypatch):
     import os
 
     assert 1 <= design_threads() <= (os.cpu_count() or 1)
+
+
+@pytest.mark.parametrize("problem", [_lqr_problem, _kalman_problem], ids=["lqr", "kalman"])
+def test_newton_refinement_restores_a_perturbed_solution(problem):
+    # a solution off by 1e-8 of its largest entry (residual 2e-5 / 3e-4; the n = 1 024 sign solution: 2e-6)
+    # is brought back to the dense route's: Newton converges quadratically, two steps reach round-off
+    p = _strings()["geometry-30"]
+    A, B, Q, R = problem(p)
+    G = B @ np.linalg.solve(R, B.T)
+    X_ref = scipy.linalg.solve_continuous_are(A, B, Q, R)
+    E = np.random.default_rng(3).standard_normal(X_ref.shape)
+    X0 = X_ref + 1e-8 * np.max(np.abs(X_ref)) * (E + E.T) / 2
+    assert care_residual(A, G, Q, X0) > RESIDUAL_MAX
+    X, res = newton_refine(A, G, Q, X0)
+    assert res < 0.01 * RESIDUAL_MAX
+    assert res == care_residual(A, G, Q, X)
+    assert _rel(X, X_ref) < GAIN_RTOL
+    assert np.array_equal(X, X.T)
+
+
+def test_solve_care_refines_an_inaccurate_sign_solution(monkeypatch):
+    # a sign function perturbed at 1e-7 leaves a residual above RESIDUAL_MAX: the Newton steps
+    # bring the solution to the dense route's instead of raising (and falling back to it)
+    import stickslip.control.riccati as riccati
+
+    exact = riccati.matrix_sign
+    monkeypatch.setattr(riccati, "matrix_sign", lambda H: exact(H) * (1 + 1e-7))
+    A, B, Q, R = _kalman_problem(_strings()["geometry-30"])
+    G = B @ np.linalg.solve(R, B.T)
+    X = solve_care(A, B, Q, R)
+    X_ref = scipy.linalg.solve_continuous_are(A, B, Q, R)
+    assert care_residual(A, G, Q, X) <= RESIDUAL_MAX
+    assert _rel(X, X_ref) < GAIN_RTOL
+
+
+@pytest.mark.parametrize("problem", [_lqr_problem, _kalman_problem], ids=["lqr", "kalman"])
+def test_sign_route_on_a_long_string_equals_the_dense_route(problem):
+    # n = 128 elements: 255 states (256 with the internal model), above SIGN_MIN_STATES
+    p = plant(preset("paper", n_pipe=125))
+    A, B, Q, R = problem(p)
+    assert A.shape[0] >= SIGN_MIN_STATES
+    X = solve_care(A, B, Q, R)
+    X_ref = scipy.linalg.solve_continuous_are(A, B, Q, R)
+    G = B @ np.linalg.solve(R, B.T)
+    assert care_residual(A, G, Q, X) <= RESIDUAL_MAX
+    gain, gain_ref = np.linalg.solve(R, B.T @ X), np.linalg.solve(R, B.T @ X_ref)
+    assert _rel(gain, gain_ref) < GAIN_RTOL
+    assert _rel(X, X_ref) < GAIN_RTOL

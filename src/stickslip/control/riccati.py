@@ -24,6 +24,20 @@ Riccati equation with the matrix sign function", Linear Algebra Appl. 85
 (1987) 267–279; N. J. Higham, *Functions of Matrices* (SIAM 2008), §5.3, §5.5
 and §2.4.
 
+On long strings (n = 1 024 elements: 2 047 states) the sign solution of the
+Kalman equation is accurate to ~1e-12 in its large entries but its relative
+residual is ~2e-6 (round-off of the stiff links' entries ``k / J`` ~ 7e5 in
+``A`` times the small entries of ``X``).  Such a solution is then refined by
+Newton's method for the CARE (D. L. Kleinman, "On an iterative technique for
+Riccati equation computations", IEEE Trans. Autom. Control 13 (1968)
+114–115): with ``A_c = A − G X`` and the residual ``Res(X)``,
+
+    A_cᵀ Δ + Δ A_c = −Res(X),   X ← X + Δ,
+
+a Lyapunov equation (Bartels–Stewart, :func:`scipy.linalg.solve_continuous_lyapunov`);
+``Res(X + Δ) = −Δ G Δ`` is second order, so one step brings 2e-6 to ~2e-11
+(measured at n = 1 024).
+
 Every solution is accepted only with a small relative residual
 (:data:`RESIDUAL_MAX`); otherwise the caller falls back to the dense method.
 """
@@ -37,6 +51,10 @@ SIGN_MIN_STATES = 128
 #: Largest accepted relative CARE residual ``‖Res‖_F / (‖Q‖_F + ‖AᵀX‖_F + ‖XA‖_F + ‖XGX‖_F)`` [-]:
 #: measured 1e-13 (n = 4) to 1.4e-9 (n = 256); a failed iteration leaves O(1).
 RESIDUAL_MAX = 1e-7
+#: A sign solution whose residual exceeds :data:`RESIDUAL_MAX` but not this is refined by Newton steps [-].
+NEWTON_FROM = 1e-3
+#: At most this many Newton (Kleinman) refinement steps [-].
+NEWTON_MAX_STEPS = 2
 #: Newton steps stop when ``‖Z_{j+1} − Z_j‖₁ ≤ SIGN_TOL ‖Z_{j+1}‖₁``; one more step is then taken [-].
 SIGN_TOL = 1e-10
 #: At most this many Newton steps [-].
@@ -148,9 +166,54 @@ def solve_care(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np
     if not np.all(np.isfinite(X)):
         raise RiccatiFailure("non-finite solution")
     residual = care_residual(A, G, Q, X)
+    if RESIDUAL_MAX < residual <= NEWTON_FROM:
+        X, residual = newton_refine(A, G, Q, X)
     if residual > RESIDUAL_MAX:
         raise RiccatiFailure(f"relative residual {residual:.3g} > {RESIDUAL_MAX:g}")
     return X
+
+
+def newton_refine(A: np.ndarray, G: np.ndarray, Q: np.ndarray, X: np.ndarray,
+                  steps: int = NEWTON_MAX_STEPS) -> tuple[np.ndarray, float]:
+    """Newton (Kleinman 1968) steps on ``Aᵀ X + X A − X G X + Q = 0`` from an approximate solution.
+
+    Each step solves the Lyapunov equation ``(A − G X)ᵀ Δ + Δ (A − G X) = −Res(X)``
+    (:func:`scipy.linalg.solve_continuous_lyapunov`, Bartels–Stewart) and sets
+    ``X ← X + Δ``; the new residual is ``−Δ G Δ`` (quadratic convergence).  Stops
+    early once the residual is below :data:`RESIDUAL_MAX` / 100 or stops decreasing.
+
+    Parameters
+    ----------
+    A, G, Q : ndarray, shape (k, k)
+        ``G = B R⁻¹ Bᵀ`` and ``Q`` symmetric.
+    X : ndarray, shape (k, k)
+        Symmetric approximate stabilising solution (``A − G X`` stable).
+    steps : int
+        Largest number of Newton steps.
+
+    Returns
+    -------
+    X : ndarray, shape (k, k)
+        The refined symmetric solution (the input if no step improved it).
+    residual : float
+        Its relative residual (:func:`care_residual`) [-].
+    """
+    from scipy.linalg import solve_continuous_lyapunov
+
+    best, best_res = X, care_residual(A, G, Q, X)
+    for _ in range(steps):
+        GX = G @ best
+        AX = A.T @ best
+        res = AX + AX.T - best @ GX + Q
+        delta = solve_continuous_lyapunov((A - GX).T, -res)
+        trial = best + 0.5 * (delta + delta.T)
+        trial_res = care_residual(A, G, Q, trial) if np.all(np.isfinite(trial)) else np.inf
+        if not trial_res < best_res:
+            break
+        best, best_res = trial, trial_res
+        if best_res <= 0.01 * RESIDUAL_MAX:
+            break
+    return best, best_res
 
 
 #: Environment variable that fixes the BLAS threads of the large designs (default: :func:`design_threads`).
