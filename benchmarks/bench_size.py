@@ -1,7 +1,8 @@
 """Cost of the fast engine vs model size: n = 4, 16, 64, 256 degrees of freedom, 100 s closed loop.
 
 Usage: python benchmarks/bench_size.py [--sizes 4 16 64 256] [--reps 3] [--check-upto 64]
-       [--design-sizes 512 1024] [--threads 1 2] [--dense-upto 256]
+       [--big-sizes 128 256 512 1024] [--threads 1 2] [--dense-upto 256] [--previous-prepare-upto 512]
+       [--only-big]
 Writes JSON to stdout and benchmarks/results/size.json.
 
 Each size is ``preset("paper", n_pipe=n - 3)`` under the paper's observer-based tracking
@@ -17,10 +18,16 @@ Design: ``design_s`` = LQR + Kalman (``lqr_s``, ``kalman_s``).  From 128 states 
 equations are solved by the matrix-sign iteration (:mod:`stickslip.control.riccati`); up to
 --dense-upto the previous dense route (:func:`control.lqr` / :func:`control.lqe`, scipy's
 generalised Schur method) is timed in the same process for the ratio and the agreement of the
-gains.  --design-sizes are designed only (no simulation), once per BLAS thread count in --threads
-(``threadpoolctl`` limits; the same single run for every count; above --threads-max-n only the
-first count), to choose the threads.  The
-machine's load average is recorded before and after.
+gains.
+
+Big strings (``big``): every --big-sizes n is designed (LQR + Kalman) and prepared (modal
+preparation, model cache cleared) once per BLAS thread count in --threads (``threadpoolctl``
+limits and ``STICKSLIP_BLAS_THREADS``), to choose the threads deliberately.  Each row records the
+Riccati route taken (sign function, Newton refinement steps, dense fallback).  Up to
+--previous-prepare-upto the previous preparation (eigenvector matrix inverted in complex
+arithmetic) is timed in the same process for the ratio.  The previous Kalman route at n = 1 024
+(the sign solution refused on its residual, then the dense generalised-Schur method: 893 s) is
+not rerun.  The machine's load average is recorded before and after.
 
 Timings: ``prepare`` (diagonalisation + step tables, model cache cleared), ``simulate`` (model
 cached, best of --reps), ``total`` = prepare + one simulate: what a first run of a new model
@@ -33,6 +40,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
 import warnings
 
@@ -41,6 +49,8 @@ from threadpoolctl import threadpool_limits
 
 import stickslip.sim.fast as fast_engine
 from common import host, write_result
+import stickslip.control.riccati as riccati
+import stickslip.sim.modal.prepare as modal_prepare
 from stickslip.bitrock import Karnopp
 from stickslip.control import (
     InternalModel,
@@ -140,16 +150,83 @@ def dense_design(n: int) -> dict:
             "L_max_rel_diff": float(np.max(np.abs(L_new - L)) / np.max(np.abs(L)))}
 
 
-def design_only(n: int, threads: list[int]) -> dict:
-    """LQR + Kalman design of n elements once per BLAS thread count."""
-    out = {"n": n, "states": 2 * n - 1, "by_threads": {}}
+def _previous_modal(M: np.ndarray, what: str):
+    """The previous diagonalisation (commit 8b769bd): ``V⁻¹`` by a complex inverse, then the real form."""
+    w, V = np.linalg.eig(M)
+    Vinv = np.linalg.inv(V)
+    X = np.random.default_rng(12345).standard_normal((M.shape[0], 3))
+    MX = M @ X
+    residual = float(np.linalg.norm(V @ (w[:, None] * (Vinv @ X)) - MX) / max(np.linalg.norm(MX), 1e-300))
+    cond = float(np.linalg.norm(V, 1) * np.linalg.norm(Vinv, 1))
+    reps = np.flatnonzero(w.imag >= 0)
+    nr, N = reps.size, M.shape[0]
+    cpx = w[reps].imag > 0
+    im_idx = np.full(nr, -1, dtype=np.int64)
+    im_idx[cpx] = nr + np.arange(np.count_nonzero(cpx))
+    weight = np.where(cpx, 2.0, 1.0)
+    Vr, Vinv_r = V[:, reps].copy(), Vinv[reps, :].copy()
+    Vr[:, ~cpx], Vinv_r[~cpx] = Vr[:, ~cpx].real, Vinv_r[~cpx].real
+    W, Winv = np.zeros((N, N)), np.zeros((N, N))
+    W[:, :nr], Winv[:nr] = weight * Vr.real, Vinv_r.real
+    W[:, im_idx[cpx]], Winv[im_idx[cpx]] = -2.0 * Vr[:, cpx].imag, Vinv_r[cpx].imag
+    lam = w[reps].astype(complex)
+    lam[~cpx] = lam[~cpx].real
+    return modal_prepare._Modal(lam, nr, im_idx, W, Winv, Vr, Vinv_r, weight, cond, residual)
+
+
+def _timed_prepare(p, top, previous: bool = False) -> tuple[float, object]:
+    """Wall time [s] of one modal preparation (caches cleared); ``previous``: with the previous diagonalisation."""
+    fast_engine.clear_caches()
+    own = modal_prepare._modal
+    if previous:
+        modal_prepare._modal = _previous_modal
+    try:
+        t0 = time.perf_counter()
+        model = prepare_fast(p, top, 0.01)
+        return time.perf_counter() - t0, model
+    finally:
+        modal_prepare._modal = own
+        fast_engine.clear_caches()
+
+
+class _NewtonCount:
+    """Counts the Newton refinements of the sign-function CARE solutions (the route taken)."""
+
+    def __init__(self):
+        self.calls, self.own = 0, riccati.newton_refine
+
+    def __enter__(self):
+        def counted(*args, **kwargs):
+            self.calls += 1
+            return self.own(*args, **kwargs)
+        riccati.newton_refine = counted
+        return self
+
+    def __exit__(self, *exc):
+        riccati.newton_refine = self.own
+
+
+def big_string(n: int, threads: list[int], previous_upto: int) -> dict:
+    """Design (LQR + Kalman) and modal preparation of n elements once per BLAS thread count."""
+    out = {"n": n, "plant_states": 2 * n - 1, "by_threads": {}}
     for t in threads:
-        os.environ["STICKSLIP_BLAS_THREADS"] = str(t)
-        with threadpool_limits(limits=t, user_api="blas"):
-            _, _, notes = design(n)
-        out["by_threads"][str(t)] = {"design_s": notes["lqr_s"] + notes["kalman_s"],
-                                     "design_cpu_s": notes["lqr_cpu_s"] + notes["kalman_cpu_s"], **notes}
-    os.environ.pop("STICKSLIP_BLAS_THREADS", None)
+        os.environ[riccati.THREADS_ENV] = str(t)
+        with threadpool_limits(limits=t, user_api="blas"), _NewtonCount() as newton:
+            p, top, notes = design(n)
+            row = {"design_s": notes["lqr_s"] + notes["kalman_s"],
+                   "design_cpu_s": notes["lqr_cpu_s"] + notes["kalman_cpu_s"], **notes,
+                   "newton_refinements": newton.calls}
+            t_prep, model = _timed_prepare(p, top)
+            row.update(prepare_s=t_prep, closed_loop_states=model.N, eigvec_cond=model.modal_info["eigvec_cond"],
+                       modal_residual=model.modal_info["modal_residual"])
+            del model
+            if n <= previous_upto:
+                t_prev, _ = _timed_prepare(p, top, previous=True)
+                row.update(previous_prepare_s=t_prev, prepare_speed_up=t_prev / t_prep)
+        out["by_threads"][str(t)] = row
+        print(f"n = {n}, {t} thread(s): design {row['design_s']:.1f} s, prepare {row['prepare_s']:.1f} s",
+              flush=True, file=sys.stderr)
+    os.environ.pop(riccati.THREADS_ENV, None)
     return out
 
 
@@ -201,6 +278,17 @@ def measure(n: int, reps: int, check: bool) -> dict:
     return out
 
 
+def _big_targets(bigs: list[dict]) -> dict:
+    """Best times over the thread counts at n = 1 024 against the targets (design ≤ 60 s, preparation ≤ 10 s)."""
+    rows = [r for b in bigs if b["n"] == 1024 for r in b["by_threads"].values()]
+    design_s = min((r["design_s"] for r in rows), default=None)
+    prepare_s = min((r["prepare_s"] for r in rows), default=None)
+    return {"n": 1024, "design_max_s": 60.0, "design_best_s": design_s,
+            "design_met": design_s is not None and design_s <= 60.0,
+            "prepare_max_s": 10.0, "prepare_best_s": prepare_s,
+            "prepare_met": prepare_s is not None and prepare_s <= 10.0}
+
+
 def slope(ns, ts) -> float:
     x, y = np.log(np.asarray(ns, float)), np.log(np.asarray(ts, float))
     return float(np.polyfit(x, y, 1)[0])
@@ -211,13 +299,16 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="+", default=[4, 16, 64, 256])
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--check-upto", type=int, default=64, help="compare with the reference engine up to this n")
-    ap.add_argument("--design-sizes", type=int, nargs="*", default=[512, 1024],
-                    help="design only (LQR + Kalman), once per --threads")
-    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2], help="BLAS thread counts for --design-sizes")
-    ap.add_argument("--threads-max-n", type=int, default=512,
-                    help="thread counts after the first only up to this n (a loaded machine makes 2 threads slow)")
+    ap.add_argument("--big-sizes", type=int, nargs="*", default=[128, 256, 512, 1024],
+                    help="design (LQR + Kalman) and modal preparation only, once per --threads")
+    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2], help="BLAS thread counts for --big-sizes")
     ap.add_argument("--dense-upto", type=int, default=256, help="time the previous dense design up to this n")
+    ap.add_argument("--previous-prepare-upto", type=int, default=512,
+                    help="time the previous modal preparation up to this n")
+    ap.add_argument("--only-big", action="store_true", help="only the big-string rows (no simulations)")
     args = ap.parse_args()
+    if args.only_big:
+        args.sizes = []
     load_before = os.getloadavg()
     # warm-up: JIT (from the disk cache) of both output paths: channel tables (small models) and
     # modal rows converted by BLAS (large models)
@@ -225,9 +316,8 @@ def main() -> None:
         p_w, top_w, _ = design(n)
         simulate_fast(p_w, Karnopp(), Schedule.constant(97347.0), top_w, 1.0).states
     rows = [measure(n, args.reps, n <= args.check_upto) for n in args.sizes]
-    dense = [dense_design(n) for n in args.sizes if 64 <= n <= args.dense_upto]
-    designs = [design_only(n, args.threads if n <= args.threads_max_n else args.threads[:1])
-               for n in args.design_sizes]
+    dense = [dense_design(n) for n in sorted(set(args.sizes) | set(args.big_sizes)) if 64 <= n <= args.dense_upto]
+    bigs = [big_string(n, args.threads, args.previous_prepare_upto) for n in args.big_sizes]
     ns = [r["n"] for r in rows]
     big = next((r for r in rows if r["n"] == TARGET_N), None)
     out = {
@@ -244,14 +334,32 @@ def main() -> None:
                    "met": (big["total_s"] <= TARGET_S) if big else None},
         "sizes": rows,
         "design_vs_dense_route": dense,
-        "design_only": designs,
-        "design_target": {"n": 1024, "max_s": 60.0,
-                          "best_s": min((r["design_s"] for d in designs if d["n"] == 1024
-                                         for r in d["by_threads"].values()), default=None)},
+        "big_strings": bigs,
+        "big_string_targets": _big_targets(bigs),
+        "previous_kalman_route_n1024": "not rerun: sign solution refused on its residual (2e-6), then the dense "
+                                       "generalised-Schur method, 893 s (benchmarks/results/size.json of commit 1ac7b9f)",
         "load_average_before": list(load_before),
         "load_average_after": list(os.getloadavg()),
     }
+    if args.only_big:
+        out = _merged_with_previous(out)
     write_result("size", out)
+
+
+def _merged_with_previous(big_run: dict) -> dict:
+    """The previous ``size.json`` with this run's big-string rows (``--only-big``: simulations not rerun)."""
+    import json
+
+    from common import RESULTS
+
+    path = RESULTS / "size.json"
+    old = json.loads(path.read_text()) if path.exists() else {}
+    for stale in ("design_only", "design_target"):
+        old.pop(stale, None)
+    keys = ("design_vs_dense_route", "big_strings", "big_string_targets", "previous_kalman_route_n1024")
+    old.update({k: big_run[k] for k in keys})
+    old["big_run_load_average"] = {"before": big_run["load_average_before"], "after": big_run["load_average_after"]}
+    return old
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ import scipy.linalg
 from stickslip.control import InternalModel, augmented_plant, design_lqr, kalman_observer
 from stickslip.control.riccati import (
     RESIDUAL_MAX, SIGN_MIN_STATES, THREADS_ENV, RiccatiFailure, care_residual, design_threads, matrix_sign,
-    newton_refine, solve_care,
+    lyapunov_sign, newton_refine, solve_care,
 )
 from stickslip.model import GeometryDamping, Section, build_string, plant, preset
 
@@ -168,3 +168,22 @@ def test_sign_route_on_a_long_string_equals_the_dense_route(problem):
     gain, gain_ref = np.linalg.solve(R, B.T @ X), np.linalg.solve(R, B.T @ X_ref)
     assert _rel(gain, gain_ref) < GAIN_RTOL
     assert _rel(X, X_ref) < GAIN_RTOL
+
+
+def test_lyapunov_sign_equals_bartels_stewart():
+    # the stable closed loop of the geometry string's Kalman filter and a symmetric right-hand side:
+    # scipy's Schur-based solver is the independent reference; both backward stable, 1e-9 relative
+    A, B, Q, R = _kalman_problem(_strings()["geometry-30"])
+    X = scipy.linalg.solve_continuous_are(A, B, Q, R)
+    Ac = A - B @ np.linalg.solve(R, B.T @ X)
+    E = np.random.default_rng(5).standard_normal(Ac.shape)
+    W = E + E.T
+    Y = lyapunov_sign(Ac, W)
+    Y_ref = scipy.linalg.solve_continuous_lyapunov(Ac.T, -W)
+    assert _rel(Y, Y_ref) < GAIN_RTOL
+    assert np.array_equal(Y, Y.T)
+
+
+def test_lyapunov_sign_refuses_an_unstable_matrix():
+    with pytest.raises(RiccatiFailure):
+        lyapunov_sign(np.diag([-1.0, 2.0]), np.eye(2))

@@ -34,9 +34,11 @@ Riccati equation computations", IEEE Trans. Autom. Control 13 (1968)
 
     A_cᵀ Δ + Δ A_c = −Res(X),   X ← X + Δ,
 
-a Lyapunov equation (Bartels–Stewart, :func:`scipy.linalg.solve_continuous_lyapunov`);
-``Res(X + Δ) = −Δ G Δ`` is second order, so one step brings 2e-6 to ~2e-11
-(measured at n = 1 024).
+a Lyapunov equation, solved by the sign function as well (:func:`lyapunov_sign`:
+one k × k inversion and two products per step, BLAS-3 like the Riccati
+iteration, instead of Bartels–Stewart's Schur form and level-2 triangular
+Sylvester sweeps: 75–94 s at k = 2 047 under load); ``Res(X + Δ) = −Δ G Δ`` is
+second order, so one step brings 2e-6 to ~2e-11 (measured at n = 1 024).
 
 Every solution is accepted only with a small relative residual
 (:data:`RESIDUAL_MAX`); otherwise the caller falls back to the dense method.
@@ -116,6 +118,59 @@ def matrix_sign(H: np.ndarray) -> np.ndarray:
     raise RiccatiFailure("the sign iteration did not converge")
 
 
+def lyapunov_sign(A: np.ndarray, W: np.ndarray) -> np.ndarray:
+    """Solution ``X = Xᵀ`` of ``Aᵀ X + X A + W = 0`` for a stable ``A`` by the matrix sign function.
+
+    The sign of ``[[A, 0], [W, −Aᵀ]]`` is ``[[−I, 0], [2X, I]]``; its Newton iteration keeps the
+    block structure (Roberts 1980; P. Benner & E. S. Quintana-Ortí, "Solving stable generalized
+    Lyapunov equations with the matrix sign function", Numer. Algorithms 20 (1999) 75–100)::
+
+        A_{j+1} = (A_j / c_j + c_j A_j⁻¹) / 2,   W_{j+1} = (W_j / c_j + c_j A_j⁻ᵀ W_j A_j⁻¹) / 2,
+
+    ``c_j = |det A_j|^{1/k}`` until ``A_j`` is near ``−I``; then ``X = W_∞ / 2``.
+
+    Parameters
+    ----------
+    A : ndarray, shape (k, k)
+        Every eigenvalue in the open left half-plane.
+    W : ndarray, shape (k, k)
+        Symmetric.
+
+    Returns
+    -------
+    ndarray, shape (k, k)
+        Symmetric ``X``.
+
+    Raises
+    ------
+    RiccatiFailure
+        ``A`` singular or the iteration did not converge (``A`` not stable).
+    """
+    Z = np.array(A, dtype=float, order="F")
+    Wj = 0.5 * (np.asarray(W, dtype=float) + np.asarray(W, dtype=float).T)
+    k = Z.shape[0]
+    scaling = True
+    for _ in range(SIGN_MAX_STEPS):
+        inv, logdet = _inverse_and_logdet(Z)
+        c = float(np.exp(logdet / k)) if scaling else 1.0
+        Wj = 0.5 * (Wj / c + c * (inv.T @ Wj @ inv))
+        Wj = 0.5 * (Wj + Wj.T)
+        Z_new = 0.5 * (Z / c + c * inv)
+        change = np.linalg.norm(Z_new - Z, 1) / max(np.linalg.norm(Z_new, 1), 1e-300)
+        Z = np.asfortranarray(Z_new)
+        if not np.isfinite(change):
+            break
+        if change <= SIGN_TOL:
+            inv, _ = _inverse_and_logdet(Z)  # one more step reaches round-off (quadratic convergence)
+            Wj = 0.5 * (Wj + inv.T @ Wj @ inv)
+            if np.linalg.norm(Z + np.eye(k), 1) > 1e-6 * k:
+                raise RiccatiFailure("the Lyapunov sign iteration did not reach -I: the matrix is not stable")
+            return 0.25 * (Wj + Wj.T)
+        if change < 1e-2:
+            scaling = False
+    raise RiccatiFailure("the Lyapunov sign iteration did not converge")
+
+
 def care_residual(A: np.ndarray, G: np.ndarray, Q: np.ndarray, X: np.ndarray) -> float:
     """Relative residual of ``Aᵀ X + X A − X G X + Q = 0`` in the Frobenius norm [-]."""
     AX = A.T @ X
@@ -178,7 +233,7 @@ def newton_refine(A: np.ndarray, G: np.ndarray, Q: np.ndarray, X: np.ndarray,
     """Newton (Kleinman 1968) steps on ``Aᵀ X + X A − X G X + Q = 0`` from an approximate solution.
 
     Each step solves the Lyapunov equation ``(A − G X)ᵀ Δ + Δ (A − G X) = −Res(X)``
-    (:func:`scipy.linalg.solve_continuous_lyapunov`, Bartels–Stewart) and sets
+    (:func:`lyapunov_sign`) and sets
     ``X ← X + Δ``; the new residual is ``−Δ G Δ`` (quadratic convergence).  Stops
     early once the residual is below :data:`RESIDUAL_MAX` / 100 or stops decreasing.
 
@@ -198,15 +253,16 @@ def newton_refine(A: np.ndarray, G: np.ndarray, Q: np.ndarray, X: np.ndarray,
     residual : float
         Its relative residual (:func:`care_residual`) [-].
     """
-    from scipy.linalg import solve_continuous_lyapunov
-
     best, best_res = X, care_residual(A, G, Q, X)
     for _ in range(steps):
         GX = G @ best
         AX = A.T @ best
         res = AX + AX.T - best @ GX + Q
-        delta = solve_continuous_lyapunov((A - GX).T, -res)
-        trial = best + 0.5 * (delta + delta.T)
+        try:
+            delta = lyapunov_sign(A - GX, res)
+        except RiccatiFailure:
+            break
+        trial = best + delta
         trial_res = care_residual(A, G, Q, trial) if np.all(np.isfinite(trial)) else np.inf
         if not trial_res < best_res:
             break

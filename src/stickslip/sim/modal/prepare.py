@@ -70,26 +70,15 @@ class _Modal:
 
 
 def _modal(M: np.ndarray, what: str) -> _Modal:
+    """Eigendecomposition ``M = V Λ V⁻¹`` of one mode matrix in the engine's real form.
+
+    One ``dgeev`` (:func:`numpy.linalg.eig`, eigenvalues and right eigenvectors); ``V⁻¹`` is not
+    formed in complex arithmetic: the real form ``W`` (real parts and −2·imaginary parts of the
+    pairs' eigenvectors) is inverted in real arithmetic (a quarter of the flops of the complex
+    inverse) and the rows of ``V⁻¹`` are read off ``W⁻¹`` (``ξ_k = (W⁻¹ z)_k + i (W⁻¹ z)_{im(k)}``).
+    """
     N = M.shape[0]
     w, V = np.linalg.eig(M)
-    try:
-        Vinv = np.linalg.inv(V)
-    except np.linalg.LinAlgError:
-        raise StickslipInputError(
-            f"engine: the {what} closed-loop matrix is defective (repeated eigenvalues without a full set of "
-            "eigenvectors); the fast engine cannot use it, use engine='reference'"
-        ) from None
-    # reconstruction residual of M = V Λ V⁻¹ on random vectors (O(N²) instead of a full product)
-    X = np.random.default_rng(12345).standard_normal((N, 3))
-    MX = M @ X
-    residual = float(np.linalg.norm(V @ (w[:, None] * (Vinv @ X)) - MX) / max(np.linalg.norm(MX), 1e-300))
-    cond = float(np.linalg.norm(V, 1) * np.linalg.norm(Vinv, 1))
-    if not np.isfinite(residual) or residual > MODAL_RESIDUAL_MAX or cond > MODAL_COND_MAX:
-        raise StickslipInputError(
-            f"engine: the fast engine cannot diagonalise the {what} closed loop accurately (eigenvector condition "
-            f"number {cond:.3g}, reconstruction residual {residual:.3g}; nearly repeated poles?); use "
-            "engine='reference'"
-        )
     if np.count_nonzero(w.imag > 0) != np.count_nonzero(w.imag < 0):
         raise StickslipInputError(f"engine: eigenvalues of the {what} closed loop are not in conjugate pairs")
     reps = np.flatnonzero(w.imag >= 0)
@@ -100,16 +89,35 @@ def _modal(M: np.ndarray, what: str) -> _Modal:
     weight = np.where(cpx, 2.0, 1.0)
     Vr = V[:, reps].copy()
     Vr[:, ~cpx] = Vr[:, ~cpx].real
-    Vinv_r = Vinv[reps, :].copy()
-    Vinv_r[~cpx] = Vinv_r[~cpx].real
     W = np.zeros((N, N))
-    Winv = np.zeros((N, N))
     W[:, :nr] = weight * Vr.real
-    Winv[:nr] = Vinv_r.real
     W[:, im_idx[cpx]] = -2.0 * Vr[:, cpx].imag
-    Winv[im_idx[cpx]] = Vinv_r[cpx].imag
+    try:
+        Winv = np.linalg.inv(W)
+    except np.linalg.LinAlgError:
+        raise StickslipInputError(
+            f"engine: the {what} closed-loop matrix is defective (repeated eigenvalues without a full set of "
+            "eigenvectors); the fast engine cannot use it, use engine='reference'"
+        ) from None
+    Vinv_r = Winv[:nr].astype(complex)
+    Vinv_r[cpx] += 1j * Winv[im_idx[cpx]]
+    # reconstruction residual of M = V Λ V⁻¹ on random vectors (O(N²) instead of a full product)
     lam = w[reps].astype(complex)
     lam[~cpx] = lam[~cpx].real
+    X = np.random.default_rng(12345).standard_normal((N, 3))
+    MX = M @ X
+    xi = Vinv_r @ X
+    recon = (Vr * weight) @ (lam[:, None] * xi)
+    recon = recon.real if np.iscomplexobj(recon) else recon
+    residual = float(np.linalg.norm(recon - MX) / max(np.linalg.norm(MX), 1e-300))
+    # ‖V‖₁ ‖V⁻¹‖₁ of the full complex V (a pair's conjugate columns and rows have equal moduli)
+    cond = float(np.abs(Vr).sum(axis=0).max() * (weight[:, None] * np.abs(Vinv_r)).sum(axis=0).max())
+    if not np.isfinite(residual) or residual > MODAL_RESIDUAL_MAX or cond > MODAL_COND_MAX:
+        raise StickslipInputError(
+            f"engine: the fast engine cannot diagonalise the {what} closed loop accurately (eigenvector condition "
+            f"number {cond:.3g}, reconstruction residual {residual:.3g}; nearly repeated poles?); use "
+            "engine='reference'"
+        )
     return _Modal(lam, nr, im_idx, np.ascontiguousarray(W), np.ascontiguousarray(Winv), Vr, Vinv_r, weight,
                   cond, residual)
 
@@ -398,13 +406,32 @@ def _prepare(plant: Plant, form: LoopForm, dt_out: float, h: float | None) -> Fa
     return hit
 
 
+#: From this many closed-loop states on, the diagonalisation runs with the BLAS threads of
+#: :func:`stickslip.control.riccati.design_threads` (the idle cores): a second OpenBLAS thread on a
+#: busy core makes ``dgeev`` several times slower (n = 128 elements, 511 states, under load:
+#: 9.5 s with 2 threads vs 1.3 s with 1; ``benchmarks/bench_size.py``).
+THREADED_MIN_STATES = 256
+
+
+def _diagonalised(mats: tuple) -> tuple[_Modal, _Modal]:
+    """:func:`_modal` of the stick and slip matrices, with deliberately chosen BLAS threads when large."""
+    if mats[0].shape[0] < THREADED_MIN_STATES:
+        return _modal(mats[0], "stick"), _modal(mats[1], "slip")
+    from threadpoolctl import threadpool_limits
+
+    from stickslip.control.riccati import design_threads
+
+    with threadpool_limits(limits=design_threads(), user_api="blas"):
+        return _modal(mats[0], "stick"), _modal(mats[1], "slip")
+
+
 def _modal_arrays(plant: Plant, cl: dict) -> tuple[dict, tuple]:
     """Modal data of both modes: eigenvalues, real forms, modal inputs and output rows; and the two modes."""
     N = cl["N"]
     t1row = np.concatenate([np.asarray(plant.T1_row, float), np.zeros(N - plant.m)])
     e_bit = np.zeros(N)
     e_bit[plant.bit] = 1.0
-    mods = (_modal(cl["A"][0], "stick"), _modal(cl["A"][1], "slip"))
+    mods = _diagonalised(cl["A"])
     lam = np.zeros((2, N), complex)
     nr = np.zeros(2, np.int64)
     im_idx = np.full((2, N), -1, np.int64)
