@@ -69,16 +69,66 @@ class _Modal:
         return out
 
 
-def _modal(M: np.ndarray, what: str) -> _Modal:
+#: Largest entry, relative to ``max |M|``, of the block that the separation principle makes zero (it is
+#: the rounding of ``F + g_u c_z`` against ``B c_z``) [-].
+SEPARATION_TOL = 1e-12
+
+
+def _separated_eig(M: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """Eigenvalues and unit right eigenvectors of a closed loop with a full-order observer, by the
+    separation principle; None when ``M`` does not have that structure.
+
+    With ``z = [x, x̂, w]`` (plant, its estimate, further controller states) and the estimation error
+    ``e = x − x̂``, an observer of the plant's own model gives ``ė = (A − L C) e`` (the slip mode:
+    the observer's model is the plant's), so in ``[x, w | e]`` the loop is block upper triangular::
+
+        [[M₁₁, M₁₂], [0, M₂₂]],   M₁₁ = [[M_xx + M_xh, M_xw], [M_wx + M_wh, M_ww]],
+        M₁₂ = −[M_xh; M_wh],      M₂₂ = M_hh − M_xh
+
+    (J. O'Reilly, *Observers for Linear Systems*, Academic Press 1983, §2.4).  Two eigenproblems of
+    half the size (an eighth of the flops each) replace one: ``M₁₁ = V₁ Λ₁ V₁⁻¹`` gives eigenvectors
+    ``[v_x; v_x; v_w]``; an eigenpair ``(μ, v₂)`` of ``M₂₂`` gives ``[y_x; y_x − v₂; y_w]`` with
+    ``y = (μ − M₁₁)⁻¹ M₁₂ v₂ = V₁ (μ − Λ₁)⁻¹ V₁⁻¹ M₁₂ v₂`` (all columns at once: one solve).
+    """
+    N = M.shape[0]
+    if m < 1 or N < 2 * m:
+        return None
+    x, h, w = slice(0, m), slice(m, 2 * m), slice(2 * m, N)
+    zero = np.hstack([M[x, x] - M[h, x] + M[x, h] - M[h, h], M[x, w] - M[h, w]])
+    if np.abs(zero).max() > SEPARATION_TOL * np.abs(M).max():
+        return None
+    M11 = np.block([[M[x, x] + M[x, h], M[x, w]], [M[w, x] + M[w, h], M[w, w]]])
+    M12 = -np.vstack([M[x, h], M[w, h]])
+    l1, V1 = np.linalg.eig(M11)
+    l2, V2 = np.linalg.eig(M[h, h] - M[x, h])
+    gap = l2[None, :] - l1[:, None]
+    if not np.all(np.abs(gap) > 0):
+        return None  # a repeated eigenvalue across the blocks: leave it to the full decomposition
+    try:
+        Y = V1 @ (np.linalg.solve(V1, M12 @ V2) / gap)
+    except np.linalg.LinAlgError:
+        return None
+    k1 = N - m
+    V = np.empty((N, N), complex)
+    V[x, :k1], V[h, :k1], V[w, :k1] = V1[:m], V1[:m], V1[m:]
+    V[x, k1:], V[h, k1:], V[w, k1:] = Y[:m], Y[:m] - V2, Y[m:]
+    V /= np.linalg.norm(V, axis=0)  # unit columns, as dgeev returns them
+    return np.concatenate([l1, l2]), V
+
+
+def _modal(M: np.ndarray, what: str, observed: int = 0) -> _Modal:
     """Eigendecomposition ``M = V Λ V⁻¹`` of one mode matrix in the engine's real form.
 
-    One ``dgeev`` (:func:`numpy.linalg.eig`, eigenvalues and right eigenvectors); ``V⁻¹`` is not
+    One ``dgeev`` (:func:`numpy.linalg.eig`, eigenvalues and right eigenvectors), or two of half the
+    size when the first ``observed`` controller states estimate the plant and the separation
+    principle splits the loop (:func:`_separated_eig`); ``V⁻¹`` is not
     formed in complex arithmetic: the real form ``W`` (real parts and −2·imaginary parts of the
     pairs' eigenvectors) is inverted in real arithmetic (a quarter of the flops of the complex
     inverse) and the rows of ``V⁻¹`` are read off ``W⁻¹`` (``ξ_k = (W⁻¹ z)_k + i (W⁻¹ z)_{im(k)}``).
     """
     N = M.shape[0]
-    w, V = np.linalg.eig(M)
+    split = _separated_eig(M, observed) if observed else None
+    w, V = split if split is not None else np.linalg.eig(M)
     if np.count_nonzero(w.imag > 0) != np.count_nonzero(w.imag < 0):
         raise StickslipInputError(f"engine: eigenvalues of the {what} closed loop are not in conjugate pairs")
     reps = np.flatnonzero(w.imag >= 0)
@@ -413,16 +463,17 @@ def _prepare(plant: Plant, form: LoopForm, dt_out: float, h: float | None) -> Fa
 THREADED_MIN_STATES = 256
 
 
-def _diagonalised(mats: tuple) -> tuple[_Modal, _Modal]:
-    """:func:`_modal` of the stick and slip matrices, with deliberately chosen BLAS threads when large."""
+def _diagonalised(mats: tuple, m: int = 0) -> tuple[_Modal, _Modal]:
+    """:func:`_modal` of the stick and slip matrices (``m`` plant states, for the separation principle),
+    with deliberately chosen BLAS threads when large."""
     if mats[0].shape[0] < THREADED_MIN_STATES:
-        return _modal(mats[0], "stick"), _modal(mats[1], "slip")
+        return _modal(mats[0], "stick", m), _modal(mats[1], "slip", m)
     from threadpoolctl import threadpool_limits
 
     from stickslip.control.riccati import design_threads
 
     with threadpool_limits(limits=design_threads(), user_api="blas"):
-        return _modal(mats[0], "stick"), _modal(mats[1], "slip")
+        return _modal(mats[0], "stick", m), _modal(mats[1], "slip", m)
 
 
 def _modal_arrays(plant: Plant, cl: dict) -> tuple[dict, tuple]:
@@ -431,7 +482,7 @@ def _modal_arrays(plant: Plant, cl: dict) -> tuple[dict, tuple]:
     t1row = np.concatenate([np.asarray(plant.T1_row, float), np.zeros(N - plant.m)])
     e_bit = np.zeros(N)
     e_bit[plant.bit] = 1.0
-    mods = _diagonalised(cl["A"])
+    mods = _diagonalised(cl["A"], plant.m)
     lam = np.zeros((2, N), complex)
     nr = np.zeros(2, np.int64)
     im_idx = np.full((2, N), -1, np.int64)
