@@ -22,7 +22,8 @@ gains.
 
 Big strings (``big``): every --big-sizes n is designed (LQR + Kalman) and prepared (modal
 preparation, model cache cleared) once per BLAS thread count in --threads (``threadpoolctl``
-limits and ``STICKSLIP_BLAS_THREADS``), to choose the threads deliberately.  Each row records the
+limits and ``STICKSLIP_BLAS_THREADS``; above --threads-max-n only the first count), to choose the
+threads deliberately.  Each row records the
 Riccati route taken (sign function, Newton refinement steps, dense fallback).  Up to
 --previous-prepare-upto the previous preparation (eigenvector matrix inverted in complex
 arithmetic) is timed in the same process for the ratio.  The previous Kalman route at n = 1 024
@@ -39,6 +40,7 @@ for the bit-speed error.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import time
@@ -150,8 +152,9 @@ def dense_design(n: int) -> dict:
             "L_max_rel_diff": float(np.max(np.abs(L_new - L)) / np.max(np.abs(L)))}
 
 
-def _previous_modal(M: np.ndarray, what: str):
-    """The previous diagonalisation (commit 8b769bd): ``V⁻¹`` by a complex inverse, then the real form."""
+def _previous_modal(M: np.ndarray, what: str, observed: int = 0):
+    """The previous diagonalisation (commit 8b769bd): one ``eig`` of the whole loop (``observed`` unused),
+    ``V⁻¹`` by a complex inverse, then the real form."""
     w, V = np.linalg.eig(M)
     Vinv = np.linalg.inv(V)
     X = np.random.default_rng(12345).standard_normal((M.shape[0], 3))
@@ -302,6 +305,9 @@ def main() -> None:
     ap.add_argument("--big-sizes", type=int, nargs="*", default=[128, 256, 512, 1024],
                     help="design (LQR + Kalman) and modal preparation only, once per --threads")
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2], help="BLAS thread counts for --big-sizes")
+    ap.add_argument("--threads-max-n", type=int, default=512,
+                    help="thread counts after the first only up to this n (2 threads on a loaded machine: n = 512 "
+                         "design 119 s and preparation 231 s vs 19.5 s and 25.3 s with 1)")
     ap.add_argument("--dense-upto", type=int, default=256, help="time the previous dense design up to this n")
     ap.add_argument("--previous-prepare-upto", type=int, default=512,
                     help="time the previous modal preparation up to this n")
@@ -317,7 +323,11 @@ def main() -> None:
         simulate_fast(p_w, Karnopp(), Schedule.constant(97347.0), top_w, 1.0).states
     rows = [measure(n, args.reps, n <= args.check_upto) for n in args.sizes]
     dense = [dense_design(n) for n in sorted(set(args.sizes) | set(args.big_sizes)) if 64 <= n <= args.dense_upto]
-    bigs = [big_string(n, args.threads, args.previous_prepare_upto) for n in args.big_sizes]
+    bigs = []
+    for n in args.big_sizes:
+        bigs.append(big_string(n, args.threads if n <= args.threads_max_n else args.threads[:1],
+                               args.previous_prepare_upto))
+        print(json.dumps(bigs[-1]), flush=True, file=sys.stderr)  # partial results survive an interrupted run
     ns = [r["n"] for r in rows]
     big = next((r for r in rows if r["n"] == TARGET_N), None)
     out = {
@@ -348,8 +358,6 @@ def main() -> None:
 
 def _merged_with_previous(big_run: dict) -> dict:
     """The previous ``size.json`` with this run's big-string rows (``--only-big``: simulations not rerun)."""
-    import json
-
     from common import RESULTS
 
     path = RESULTS / "size.json"

@@ -456,7 +456,9 @@ def _prepare(plant: Plant, form: LoopForm, dt_out: float, h: float | None) -> Fa
     return hit
 
 
-#: From this many closed-loop states on, the diagonalisation runs with the BLAS threads of
+#: From this many closed-loop states on, the slip loop of a full-order observer is split by the separation
+#: principle (:func:`_separated_eig`; n = 256 elements: 1.4 s instead of 3.6 s for that mode; below, its
+#: extra products cost more than they save) and the diagonalisation runs with the BLAS threads of
 #: :func:`stickslip.control.riccati.design_threads` (the idle cores): a second OpenBLAS thread on a
 #: busy core makes ``dgeev`` several times slower (n = 128 elements, 511 states, under load:
 #: 9.5 s with 2 threads vs 1.3 s with 1; ``benchmarks/bench_size.py``).
@@ -464,10 +466,10 @@ THREADED_MIN_STATES = 256
 
 
 def _diagonalised(mats: tuple, m: int = 0) -> tuple[_Modal, _Modal]:
-    """:func:`_modal` of the stick and slip matrices (``m`` plant states, for the separation principle),
-    with deliberately chosen BLAS threads when large."""
-    if mats[0].shape[0] < THREADED_MIN_STATES:
-        return _modal(mats[0], "stick", m), _modal(mats[1], "slip", m)
+    """:func:`_modal` of the stick and slip matrices; from :data:`THREADED_MIN_STATES` states on with
+    deliberately chosen BLAS threads and the separation principle (``m`` plant states)."""
+    if mats[0].shape[0] < THREADED_MIN_STATES:  # small loops: one dgeev each, no thread limits (µs matter)
+        return _modal(mats[0], "stick"), _modal(mats[1], "slip")
     from threadpoolctl import threadpool_limits
 
     from stickslip.control.riccati import design_threads
