@@ -153,40 +153,22 @@ def dense_design(n: int) -> dict:
 
 
 def _previous_modal(M: np.ndarray, what: str, observed: int = 0):
-    """The previous diagonalisation (commit 8b769bd): one ``eig`` of the whole loop (``observed`` unused),
-    ``V⁻¹`` by a complex inverse, then the real form."""
-    w, V = np.linalg.eig(M)
-    Vinv = np.linalg.inv(V)
-    X = np.random.default_rng(12345).standard_normal((M.shape[0], 3))
-    MX = M @ X
-    residual = float(np.linalg.norm(V @ (w[:, None] * (Vinv @ X)) - MX) / max(np.linalg.norm(MX), 1e-300))
-    cond = float(np.linalg.norm(V, 1) * np.linalg.norm(Vinv, 1))
-    reps = np.flatnonzero(w.imag >= 0)
-    nr, N = reps.size, M.shape[0]
-    cpx = w[reps].imag > 0
-    im_idx = np.full(nr, -1, dtype=np.int64)
-    im_idx[cpx] = nr + np.arange(np.count_nonzero(cpx))
-    weight = np.where(cpx, 2.0, 1.0)
-    Vr, Vinv_r = V[:, reps].copy(), Vinv[reps, :].copy()
-    Vr[:, ~cpx], Vinv_r[~cpx] = Vr[:, ~cpx].real, Vinv_r[~cpx].real
-    W, Winv = np.zeros((N, N)), np.zeros((N, N))
-    W[:, :nr], Winv[:nr] = weight * Vr.real, Vinv_r.real
-    W[:, im_idx[cpx]], Winv[im_idx[cpx]] = -2.0 * Vr[:, cpx].imag, Vinv_r[cpx].imag
-    lam = w[reps].astype(complex)
-    lam[~cpx] = lam[~cpx].real
-    return modal_prepare._Modal(lam, nr, im_idx, W, Winv, Vr, Vinv_r, weight, cond, residual)
+    """The previous diagonalisation (commit 1ac7b9f): one ``eig`` of each whole loop (``observed`` unused)
+    and ``V⁻¹`` by a complex inverse — what small loops still use."""
+    return modal_prepare._modal_complex(M, what)
 
 
-def _timed_prepare(p, top, previous: bool = False) -> tuple[float, object]:
-    """Wall time [s] of one modal preparation (caches cleared); ``previous``: with the previous diagonalisation."""
+def _timed_prepare(p, top, previous: bool = False) -> tuple[float, float, object]:
+    """Wall and CPU time [s] of one modal preparation (caches cleared); ``previous``: with the previous
+    diagonalisation (one ``eig`` of each whole loop, complex inverse)."""
     fast_engine.clear_caches()
     own = modal_prepare._modal
     if previous:
         modal_prepare._modal = _previous_modal
     try:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         model = prepare_fast(p, top, 0.01)
-        return time.perf_counter() - t0, model
+        return time.perf_counter() - t0, time.process_time() - c0, model
     finally:
         modal_prepare._modal = own
         fast_engine.clear_caches()
@@ -219,13 +201,14 @@ def big_string(n: int, threads: list[int], previous_upto: int) -> dict:
             row = {"design_s": notes["lqr_s"] + notes["kalman_s"],
                    "design_cpu_s": notes["lqr_cpu_s"] + notes["kalman_cpu_s"], **notes,
                    "newton_refinements": newton.calls}
-            t_prep, model = _timed_prepare(p, top)
-            row.update(prepare_s=t_prep, closed_loop_states=model.N, eigvec_cond=model.modal_info["eigvec_cond"],
-                       modal_residual=model.modal_info["modal_residual"])
+            t_prep, c_prep, model = _timed_prepare(p, top)
+            row.update(prepare_s=t_prep, prepare_cpu_s=c_prep, closed_loop_states=model.N,
+                       eigvec_cond=model.modal_info["eigvec_cond"], modal_residual=model.modal_info["modal_residual"])
             del model
             if n <= previous_upto:
-                t_prev, _ = _timed_prepare(p, top, previous=True)
-                row.update(previous_prepare_s=t_prev, prepare_speed_up=t_prev / t_prep)
+                t_prev, c_prev, _ = _timed_prepare(p, top, previous=True)
+                row.update(previous_prepare_s=t_prev, previous_prepare_cpu_s=c_prev, prepare_speed_up=t_prev / t_prep,
+                           prepare_cpu_speed_up=c_prev / c_prep)
         out["by_threads"][str(t)] = row
         print(f"n = {n}, {t} thread(s): design {row['design_s']:.1f} s, prepare {row['prepare_s']:.1f} s",
               flush=True, file=sys.stderr)

@@ -24,10 +24,11 @@ Riccati equation with the matrix sign function", Linear Algebra Appl. 85
 (1987) 267–279; N. J. Higham, *Functions of Matrices* (SIAM 2008), §5.3, §5.5
 and §2.4.
 
-On long strings (n = 1 024 elements: 2 047 states) the sign solution of the
-Kalman equation is accurate to ~1e-12 in its large entries but its relative
-residual is ~2e-6 (round-off of the stiff links' entries ``k / J`` ~ 7e5 in
-``A`` times the small entries of ``X``).  Such a solution is then refined by
+On long strings the sign solution of the Kalman equation has a relative
+residual far above its error (n = 256: it agrees with scipy's solution to
+1.6e-12 with residual 1.4e-9; n = 1 024 elements, 2 047 states: residual
+2.0e-6 — round-off of the stiff links' entries ``k / J`` ~ 7e5 in ``A`` times
+the small entries of ``X``).  Such a solution is then refined by
 Newton's method for the CARE (D. L. Kleinman, "On an iterative technique for
 Riccati equation computations", IEEE Trans. Autom. Control 13 (1968)
 114–115): with ``A_c = A − G X`` and the residual ``Res(X)``,
@@ -38,7 +39,9 @@ a Lyapunov equation, solved by the sign function as well (:func:`lyapunov_sign`:
 one k × k inversion and two products per step, BLAS-3 like the Riccati
 iteration, instead of Bartels–Stewart's Schur form and level-2 triangular
 Sylvester sweeps: 75–94 s at k = 2 047 under load); ``Res(X + Δ) = −Δ G Δ`` is
-second order, so one step brings 2e-6 to ~2e-11 (measured at n = 1 024).
+second order: at n = 1 024 one step brings 2.0e-6 to 1.8e-11 (measured with a
+Bartels–Stewart step) and the design no longer falls back to the dense route
+(Kalman 119 s instead of 893 s, ``benchmarks/bench_size.py``).
 
 Every solution is accepted only with a small relative residual
 (:data:`RESIDUAL_MAX`); otherwise the caller falls back to the dense method.

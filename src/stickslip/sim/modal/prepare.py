@@ -9,9 +9,10 @@ Plant and linear top drive together form ``z = [x, x_k]`` (N states) with::
 (stick: bit row and column zeroed, ω_b ≡ 0).  The top drive enters only through
 its :class:`~stickslip.control.contract.LoopForm` (``top.loop_form(plant)``).
 Each mode matrix is diagonalised once, ``A = V Λ V⁻¹`` (conjugate pairs kept
-once, states stored in a real form); the diagonalisation is refused when it is
-not accurate (reconstruction residual or eigenvector condition number too
-large).
+once, states stored in a real form whose inverse gives ``V⁻¹``; on large loops
+the slip mode of a full-order observer split by the separation principle); the
+diagonalisation is refused when it is not accurate (reconstruction residual or
+eigenvector condition number too large).
 """
 
 from __future__ import annotations
@@ -114,6 +115,57 @@ def _separated_eig(M: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray] | Non
     V[x, k1:], V[h, k1:], V[w, k1:] = Y[:m], Y[:m] - V2, Y[m:]
     V /= np.linalg.norm(V, axis=0)  # unit columns, as dgeev returns them
     return np.concatenate([l1, l2]), V
+
+
+def _modal_complex(M: np.ndarray, what: str) -> _Modal:
+    """:func:`_modal` of a small loop: ``V⁻¹`` by the complex inverse of ``V`` (one ``dgeev`` per mode).
+
+    Below :data:`THREADED_MIN_STATES` states the preparation costs milliseconds either way; this
+    route keeps small models' arrays as they were (some runs that fail, e.g. a diverging one, are
+    classified by which of two bounds round-off trips first).
+    """
+    N = M.shape[0]
+    w, V = np.linalg.eig(M)
+    try:
+        Vinv = np.linalg.inv(V)
+    except np.linalg.LinAlgError:
+        raise StickslipInputError(
+            f"engine: the {what} closed-loop matrix is defective (repeated eigenvalues without a full set of "
+            "eigenvectors); the fast engine cannot use it, use engine='reference'"
+        ) from None
+    # reconstruction residual of M = V Λ V⁻¹ on random vectors (O(N²) instead of a full product)
+    X = np.random.default_rng(12345).standard_normal((N, 3))
+    MX = M @ X
+    residual = float(np.linalg.norm(V @ (w[:, None] * (Vinv @ X)) - MX) / max(np.linalg.norm(MX), 1e-300))
+    cond = float(np.linalg.norm(V, 1) * np.linalg.norm(Vinv, 1))
+    if not np.isfinite(residual) or residual > MODAL_RESIDUAL_MAX or cond > MODAL_COND_MAX:
+        raise StickslipInputError(
+            f"engine: the fast engine cannot diagonalise the {what} closed loop accurately (eigenvector condition "
+            f"number {cond:.3g}, reconstruction residual {residual:.3g}; nearly repeated poles?); use "
+            "engine='reference'"
+        )
+    if np.count_nonzero(w.imag > 0) != np.count_nonzero(w.imag < 0):
+        raise StickslipInputError(f"engine: eigenvalues of the {what} closed loop are not in conjugate pairs")
+    reps = np.flatnonzero(w.imag >= 0)
+    nr = reps.size
+    cpx = w[reps].imag > 0
+    im_idx = np.full(nr, -1, dtype=np.int64)
+    im_idx[cpx] = nr + np.arange(np.count_nonzero(cpx))
+    weight = np.where(cpx, 2.0, 1.0)
+    Vr = V[:, reps].copy()
+    Vr[:, ~cpx] = Vr[:, ~cpx].real
+    Vinv_r = Vinv[reps, :].copy()
+    Vinv_r[~cpx] = Vinv_r[~cpx].real
+    W = np.zeros((N, N))
+    Winv = np.zeros((N, N))
+    W[:, :nr] = weight * Vr.real
+    Winv[:nr] = Vinv_r.real
+    W[:, im_idx[cpx]] = -2.0 * Vr[:, cpx].imag
+    Winv[im_idx[cpx]] = Vinv_r[cpx].imag
+    lam = w[reps].astype(complex)
+    lam[~cpx] = lam[~cpx].real
+    return _Modal(lam, nr, im_idx, np.ascontiguousarray(W), np.ascontiguousarray(Winv), Vr, Vinv_r, weight,
+                  cond, residual)
 
 
 def _modal(M: np.ndarray, what: str, observed: int = 0) -> _Modal:
@@ -466,10 +518,11 @@ THREADED_MIN_STATES = 256
 
 
 def _diagonalised(mats: tuple, m: int = 0) -> tuple[_Modal, _Modal]:
-    """:func:`_modal` of the stick and slip matrices; from :data:`THREADED_MIN_STATES` states on with
-    deliberately chosen BLAS threads and the separation principle (``m`` plant states)."""
+    """The stick and slip matrices diagonalised: :func:`_modal_complex` below :data:`THREADED_MIN_STATES`
+    states; from there on :func:`_modal` (real-form inverse, the separation principle with ``m`` plant
+    states) with deliberately chosen BLAS threads."""
     if mats[0].shape[0] < THREADED_MIN_STATES:  # small loops: one dgeev each, no thread limits (µs matter)
-        return _modal(mats[0], "stick"), _modal(mats[1], "slip")
+        return _modal_complex(mats[0], "stick"), _modal_complex(mats[1], "slip")
     from threadpoolctl import threadpool_limits
 
     from stickslip.control.riccati import design_threads
