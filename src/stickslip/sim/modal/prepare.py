@@ -9,9 +9,10 @@ Plant and linear top drive together form ``z = [x, x_k]`` (N states) with::
 (stick: bit row and column zeroed, ω_b ≡ 0).  The top drive enters only through
 its :class:`~stickslip.control.contract.LoopForm` (``top.loop_form(plant)``).
 Each mode matrix is diagonalised once, ``A = V Λ V⁻¹`` (conjugate pairs kept
-once, states stored in a real form); the diagonalisation is refused when it is
-not accurate (reconstruction residual or eigenvector condition number too
-large).
+once, states stored in a real form whose inverse gives ``V⁻¹``; on large loops
+the slip mode of a full-order observer split by the separation principle); the
+diagonalisation is refused when it is not accurate (reconstruction residual or
+eigenvector condition number too large).
 """
 
 from __future__ import annotations
@@ -69,7 +70,60 @@ class _Modal:
         return out
 
 
-def _modal(M: np.ndarray, what: str) -> _Modal:
+#: Largest entry, relative to ``max |M|``, of the block that the separation principle makes zero (it is
+#: the rounding of ``F + g_u c_z`` against ``B c_z``) [-].
+SEPARATION_TOL = 1e-12
+
+
+def _separated_eig(M: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """Eigenvalues and unit right eigenvectors of a closed loop with a full-order observer, by the
+    separation principle; None when ``M`` does not have that structure.
+
+    With ``z = [x, x̂, w]`` (plant, its estimate, further controller states) and the estimation error
+    ``e = x − x̂``, an observer of the plant's own model gives ``ė = (A − L C) e`` (the slip mode:
+    the observer's model is the plant's), so in ``[x, w | e]`` the loop is block upper triangular::
+
+        [[M₁₁, M₁₂], [0, M₂₂]],   M₁₁ = [[M_xx + M_xh, M_xw], [M_wx + M_wh, M_ww]],
+        M₁₂ = −[M_xh; M_wh],      M₂₂ = M_hh − M_xh
+
+    (J. O'Reilly, *Observers for Linear Systems*, Academic Press 1983, §2.4).  Two eigenproblems of
+    half the size (an eighth of the flops each) replace one: ``M₁₁ = V₁ Λ₁ V₁⁻¹`` gives eigenvectors
+    ``[v_x; v_x; v_w]``; an eigenpair ``(μ, v₂)`` of ``M₂₂`` gives ``[y_x; y_x − v₂; y_w]`` with
+    ``y = (μ − M₁₁)⁻¹ M₁₂ v₂ = V₁ (μ − Λ₁)⁻¹ V₁⁻¹ M₁₂ v₂`` (all columns at once: one solve).
+    """
+    N = M.shape[0]
+    if m < 1 or N < 2 * m:
+        return None
+    x, h, w = slice(0, m), slice(m, 2 * m), slice(2 * m, N)
+    zero = np.hstack([M[x, x] - M[h, x] + M[x, h] - M[h, h], M[x, w] - M[h, w]])
+    if np.abs(zero).max() > SEPARATION_TOL * np.abs(M).max():
+        return None
+    M11 = np.block([[M[x, x] + M[x, h], M[x, w]], [M[w, x] + M[w, h], M[w, w]]])
+    M12 = -np.vstack([M[x, h], M[w, h]])
+    l1, V1 = np.linalg.eig(M11)
+    l2, V2 = np.linalg.eig(M[h, h] - M[x, h])
+    gap = l2[None, :] - l1[:, None]
+    if not np.all(np.abs(gap) > 0):
+        return None  # a repeated eigenvalue across the blocks: leave it to the full decomposition
+    try:
+        Y = V1 @ (np.linalg.solve(V1, M12 @ V2) / gap)
+    except np.linalg.LinAlgError:
+        return None
+    k1 = N - m
+    V = np.empty((N, N), complex)
+    V[x, :k1], V[h, :k1], V[w, :k1] = V1[:m], V1[:m], V1[m:]
+    V[x, k1:], V[h, k1:], V[w, k1:] = Y[:m], Y[:m] - V2, Y[m:]
+    V /= np.linalg.norm(V, axis=0)  # unit columns, as dgeev returns them
+    return np.concatenate([l1, l2]), V
+
+
+def _modal_complex(M: np.ndarray, what: str) -> _Modal:
+    """:func:`_modal` of a small loop: ``V⁻¹`` by the complex inverse of ``V`` (one ``dgeev`` per mode).
+
+    Below :data:`THREADED_MIN_STATES` states the preparation costs milliseconds either way; this
+    route keeps small models' arrays as they were (some runs that fail, e.g. a diverging one, are
+    classified by which of two bounds round-off trips first).
+    """
     N = M.shape[0]
     w, V = np.linalg.eig(M)
     try:
@@ -110,6 +164,62 @@ def _modal(M: np.ndarray, what: str) -> _Modal:
     Winv[im_idx[cpx]] = Vinv_r[cpx].imag
     lam = w[reps].astype(complex)
     lam[~cpx] = lam[~cpx].real
+    return _Modal(lam, nr, im_idx, np.ascontiguousarray(W), np.ascontiguousarray(Winv), Vr, Vinv_r, weight,
+                  cond, residual)
+
+
+def _modal(M: np.ndarray, what: str, observed: int = 0) -> _Modal:
+    """Eigendecomposition ``M = V Λ V⁻¹`` of one mode matrix in the engine's real form.
+
+    One ``dgeev`` (:func:`numpy.linalg.eig`, eigenvalues and right eigenvectors), or two of half the
+    size when the first ``observed`` controller states estimate the plant and the separation
+    principle splits the loop (:func:`_separated_eig`); ``V⁻¹`` is not
+    formed in complex arithmetic: the real form ``W`` (real parts and −2·imaginary parts of the
+    pairs' eigenvectors) is inverted in real arithmetic (a quarter of the flops of the complex
+    inverse) and the rows of ``V⁻¹`` are read off ``W⁻¹`` (``ξ_k = (W⁻¹ z)_k + i (W⁻¹ z)_{im(k)}``).
+    """
+    N = M.shape[0]
+    split = _separated_eig(M, observed) if observed else None
+    w, V = split if split is not None else np.linalg.eig(M)
+    if np.count_nonzero(w.imag > 0) != np.count_nonzero(w.imag < 0):
+        raise StickslipInputError(f"engine: eigenvalues of the {what} closed loop are not in conjugate pairs")
+    reps = np.flatnonzero(w.imag >= 0)
+    nr = reps.size
+    cpx = w[reps].imag > 0
+    im_idx = np.full(nr, -1, dtype=np.int64)
+    im_idx[cpx] = nr + np.arange(np.count_nonzero(cpx))
+    weight = np.where(cpx, 2.0, 1.0)
+    Vr = V[:, reps].copy()
+    Vr[:, ~cpx] = Vr[:, ~cpx].real
+    W = np.zeros((N, N))
+    W[:, :nr] = weight * Vr.real
+    W[:, im_idx[cpx]] = -2.0 * Vr[:, cpx].imag
+    try:
+        Winv = np.linalg.inv(W)
+    except np.linalg.LinAlgError:
+        raise StickslipInputError(
+            f"engine: the {what} closed-loop matrix is defective (repeated eigenvalues without a full set of "
+            "eigenvectors); the fast engine cannot use it, use engine='reference'"
+        ) from None
+    Vinv_r = Winv[:nr].astype(complex)
+    Vinv_r[cpx] += 1j * Winv[im_idx[cpx]]
+    # reconstruction residual of M = V Λ V⁻¹ on random vectors (O(N²) instead of a full product)
+    lam = w[reps].astype(complex)
+    lam[~cpx] = lam[~cpx].real
+    X = np.random.default_rng(12345).standard_normal((N, 3))
+    MX = M @ X
+    xi = Vinv_r @ X
+    recon = (Vr * weight) @ (lam[:, None] * xi)
+    recon = recon.real if np.iscomplexobj(recon) else recon
+    residual = float(np.linalg.norm(recon - MX) / max(np.linalg.norm(MX), 1e-300))
+    # ‖V‖₁ ‖V⁻¹‖₁ of the full complex V (a pair's conjugate columns and rows have equal moduli)
+    cond = float(np.abs(Vr).sum(axis=0).max() * (weight[:, None] * np.abs(Vinv_r)).sum(axis=0).max())
+    if not np.isfinite(residual) or residual > MODAL_RESIDUAL_MAX or cond > MODAL_COND_MAX:
+        raise StickslipInputError(
+            f"engine: the fast engine cannot diagonalise the {what} closed loop accurately (eigenvector condition "
+            f"number {cond:.3g}, reconstruction residual {residual:.3g}; nearly repeated poles?); use "
+            "engine='reference'"
+        )
     return _Modal(lam, nr, im_idx, np.ascontiguousarray(W), np.ascontiguousarray(Winv), Vr, Vinv_r, weight,
                   cond, residual)
 
@@ -398,13 +508,36 @@ def _prepare(plant: Plant, form: LoopForm, dt_out: float, h: float | None) -> Fa
     return hit
 
 
+#: From this many closed-loop states on, the slip loop of a full-order observer is split by the separation
+#: principle (:func:`_separated_eig`; n = 256 elements: 1.4 s instead of 3.6 s for that mode; below, its
+#: extra products cost more than they save) and the diagonalisation runs with the BLAS threads of
+#: :func:`stickslip.control.riccati.design_threads` (the idle cores): a second OpenBLAS thread on a
+#: busy core makes ``dgeev`` several times slower (n = 128 elements, 511 states, under load:
+#: 9.5 s with 2 threads vs 1.3 s with 1; ``benchmarks/bench_size.py``).
+THREADED_MIN_STATES = 256
+
+
+def _diagonalised(mats: tuple, m: int = 0) -> tuple[_Modal, _Modal]:
+    """The stick and slip matrices diagonalised: :func:`_modal_complex` below :data:`THREADED_MIN_STATES`
+    states; from there on :func:`_modal` (real-form inverse, the separation principle with ``m`` plant
+    states) with deliberately chosen BLAS threads."""
+    if mats[0].shape[0] < THREADED_MIN_STATES:  # small loops: one dgeev each, no thread limits (µs matter)
+        return _modal_complex(mats[0], "stick"), _modal_complex(mats[1], "slip")
+    from threadpoolctl import threadpool_limits
+
+    from stickslip.control.riccati import design_threads
+
+    with threadpool_limits(limits=design_threads(), user_api="blas"):
+        return _modal(mats[0], "stick", m), _modal(mats[1], "slip", m)
+
+
 def _modal_arrays(plant: Plant, cl: dict) -> tuple[dict, tuple]:
     """Modal data of both modes: eigenvalues, real forms, modal inputs and output rows; and the two modes."""
     N = cl["N"]
     t1row = np.concatenate([np.asarray(plant.T1_row, float), np.zeros(N - plant.m)])
     e_bit = np.zeros(N)
     e_bit[plant.bit] = 1.0
-    mods = (_modal(cl["A"][0], "stick"), _modal(cl["A"][1], "slip"))
+    mods = _diagonalised(cl["A"], plant.m)
     lam = np.zeros((2, N), complex)
     nr = np.zeros(2, np.int64)
     im_idx = np.full((2, N), -1, np.int64)
