@@ -43,6 +43,7 @@ from common import ROOT, export, host, write_result
 CHILD = r"""
 import json, math, sys, time
 sys.path.insert(0, {bench!r})
+from common import best_of
 import numpy as np
 import stickslip
 from stickslip.model import plant
@@ -59,14 +60,7 @@ model = prepare_fast(plant(sc.simulated_string()), sc.top_drive(), dt_out=sc.dt_
 wl, rl = [float(v) for v in wob], [float(v) for v in speed]
 
 def cpu_best(fn):
-    fn_small = fn
-    best = math.inf
-    out = None
-    for _ in range(reps):
-        c0 = time.process_time()
-        out = fn()
-        best = min(best, time.process_time() - c0)
-    return best, out
+    return best_of(fn, reps, clock=time.process_time)
 
 batch_runs(model, sc.law, wl[:8], rl[:8], duration=sc.duration, parallel=False)
 k_s, k_out = cpu_best(lambda: batch_runs(model, sc.law, wl, rl, duration=sc.duration, parallel=False))

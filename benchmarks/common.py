@@ -23,14 +23,15 @@ def host() -> dict[str, object]:
             "numpy": np.__version__}
 
 
-def best_of(fn, reps: int):
-    """``(shortest wall time [s], last result)`` of ``reps`` calls of ``fn()``."""
+def best_of(fn, reps: int, clock=time.perf_counter):
+    """``(shortest time [s], last result)`` of ``reps`` calls of ``fn()``: wall time, or ``clock=time.process_time``
+    for the CPU time of the process (all threads)."""
     best = math.inf
     out = None
     for _ in range(reps):
-        t0 = time.perf_counter()
+        t0 = clock()
         out = fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, clock() - t0)
     return best, out
 
 

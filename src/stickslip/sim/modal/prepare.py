@@ -117,6 +117,57 @@ def _separated_eig(M: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray] | Non
     return np.concatenate([l1, l2]), V
 
 
+def _defective(what: str) -> StickslipInputError:
+    return StickslipInputError(
+        f"engine: the {what} closed-loop matrix is defective (repeated eigenvalues without a full set of "
+        "eigenvectors); the fast engine cannot use it, use engine='reference'"
+    )
+
+
+def _check_accuracy(what: str, cond: float, residual: float) -> None:
+    """Refuse a decomposition whose reconstruction residual or eigenvector condition number is too large."""
+    if not np.isfinite(residual) or residual > MODAL_RESIDUAL_MAX or cond > MODAL_COND_MAX:
+        raise StickslipInputError(
+            f"engine: the fast engine cannot diagonalise the {what} closed loop accurately (eigenvector condition "
+            f"number {cond:.3g}, reconstruction residual {residual:.3g}; nearly repeated poles?); use "
+            "engine='reference'"
+        )
+
+
+def _real_form(w: np.ndarray, V: np.ndarray, what: str) -> tuple:
+    """The engine's real form of ``M = V Λ V⁻¹``: one representative per conjugate pair.
+
+    Returns ``(reps, cpx, im_idx, weight, lam, Vr, W)``: the representatives' indices, which of them are
+    complex, the row of each pair's imaginary part, the weights (2 for a pair), their eigenvalues (real
+    modes exactly real), their eigenvector columns and ``W`` (real parts and −2·imaginary parts of the
+    pairs' eigenvectors, so that ``z = W ξ`` in real modal coordinates).
+    """
+    N = V.shape[0]
+    if np.count_nonzero(w.imag > 0) != np.count_nonzero(w.imag < 0):
+        raise StickslipInputError(f"engine: eigenvalues of the {what} closed loop are not in conjugate pairs")
+    reps = np.flatnonzero(w.imag >= 0)
+    nr = reps.size
+    cpx = w[reps].imag > 0
+    im_idx = np.full(nr, -1, dtype=np.int64)
+    im_idx[cpx] = nr + np.arange(np.count_nonzero(cpx))
+    weight = np.where(cpx, 2.0, 1.0)
+    Vr = V[:, reps].copy()
+    Vr[:, ~cpx] = Vr[:, ~cpx].real
+    W = np.zeros((N, N))
+    W[:, :nr] = weight * Vr.real
+    W[:, im_idx[cpx]] = -2.0 * Vr[:, cpx].imag
+    lam = w[reps].astype(complex)
+    lam[~cpx] = lam[~cpx].real
+    return reps, cpx, im_idx, weight, lam, Vr, W
+
+
+def _residual(M: np.ndarray, apply_decomposition) -> float:
+    """Relative reconstruction residual of ``M = V Λ V⁻¹`` on three random vectors (O(N²), not a full product)."""
+    X = np.random.default_rng(12345).standard_normal((M.shape[0], 3))
+    MX = M @ X
+    return float(np.linalg.norm(apply_decomposition(X) - MX) / max(np.linalg.norm(MX), 1e-300))
+
+
 def _modal_complex(M: np.ndarray, what: str) -> _Modal:
     """:func:`_modal` of a small loop: ``V⁻¹`` by the complex inverse of ``V`` (one ``dgeev`` per mode).
 
@@ -129,41 +180,17 @@ def _modal_complex(M: np.ndarray, what: str) -> _Modal:
     try:
         Vinv = np.linalg.inv(V)
     except np.linalg.LinAlgError:
-        raise StickslipInputError(
-            f"engine: the {what} closed-loop matrix is defective (repeated eigenvalues without a full set of "
-            "eigenvectors); the fast engine cannot use it, use engine='reference'"
-        ) from None
-    # reconstruction residual of M = V Λ V⁻¹ on random vectors (O(N²) instead of a full product)
-    X = np.random.default_rng(12345).standard_normal((N, 3))
-    MX = M @ X
-    residual = float(np.linalg.norm(V @ (w[:, None] * (Vinv @ X)) - MX) / max(np.linalg.norm(MX), 1e-300))
+        raise _defective(what) from None
+    residual = _residual(M, lambda X: V @ (w[:, None] * (Vinv @ X)))
     cond = float(np.linalg.norm(V, 1) * np.linalg.norm(Vinv, 1))
-    if not np.isfinite(residual) or residual > MODAL_RESIDUAL_MAX or cond > MODAL_COND_MAX:
-        raise StickslipInputError(
-            f"engine: the fast engine cannot diagonalise the {what} closed loop accurately (eigenvector condition "
-            f"number {cond:.3g}, reconstruction residual {residual:.3g}; nearly repeated poles?); use "
-            "engine='reference'"
-        )
-    if np.count_nonzero(w.imag > 0) != np.count_nonzero(w.imag < 0):
-        raise StickslipInputError(f"engine: eigenvalues of the {what} closed loop are not in conjugate pairs")
-    reps = np.flatnonzero(w.imag >= 0)
+    _check_accuracy(what, cond, residual)
+    reps, cpx, im_idx, weight, lam, Vr, W = _real_form(w, V, what)
     nr = reps.size
-    cpx = w[reps].imag > 0
-    im_idx = np.full(nr, -1, dtype=np.int64)
-    im_idx[cpx] = nr + np.arange(np.count_nonzero(cpx))
-    weight = np.where(cpx, 2.0, 1.0)
-    Vr = V[:, reps].copy()
-    Vr[:, ~cpx] = Vr[:, ~cpx].real
     Vinv_r = Vinv[reps, :].copy()
     Vinv_r[~cpx] = Vinv_r[~cpx].real
-    W = np.zeros((N, N))
     Winv = np.zeros((N, N))
-    W[:, :nr] = weight * Vr.real
     Winv[:nr] = Vinv_r.real
-    W[:, im_idx[cpx]] = -2.0 * Vr[:, cpx].imag
     Winv[im_idx[cpx]] = Vinv_r[cpx].imag
-    lam = w[reps].astype(complex)
-    lam[~cpx] = lam[~cpx].real
     return _Modal(lam, nr, im_idx, np.ascontiguousarray(W), np.ascontiguousarray(Winv), Vr, Vinv_r, weight,
                   cond, residual)
 
@@ -178,48 +205,20 @@ def _modal(M: np.ndarray, what: str, observed: int = 0) -> _Modal:
     pairs' eigenvectors) is inverted in real arithmetic (a quarter of the flops of the complex
     inverse) and the rows of ``V⁻¹`` are read off ``W⁻¹`` (``ξ_k = (W⁻¹ z)_k + i (W⁻¹ z)_{im(k)}``).
     """
-    N = M.shape[0]
     split = _separated_eig(M, observed) if observed else None
     w, V = split if split is not None else np.linalg.eig(M)
-    if np.count_nonzero(w.imag > 0) != np.count_nonzero(w.imag < 0):
-        raise StickslipInputError(f"engine: eigenvalues of the {what} closed loop are not in conjugate pairs")
-    reps = np.flatnonzero(w.imag >= 0)
+    reps, cpx, im_idx, weight, lam, Vr, W = _real_form(w, V, what)
     nr = reps.size
-    cpx = w[reps].imag > 0
-    im_idx = np.full(nr, -1, dtype=np.int64)
-    im_idx[cpx] = nr + np.arange(np.count_nonzero(cpx))
-    weight = np.where(cpx, 2.0, 1.0)
-    Vr = V[:, reps].copy()
-    Vr[:, ~cpx] = Vr[:, ~cpx].real
-    W = np.zeros((N, N))
-    W[:, :nr] = weight * Vr.real
-    W[:, im_idx[cpx]] = -2.0 * Vr[:, cpx].imag
     try:
         Winv = np.linalg.inv(W)
     except np.linalg.LinAlgError:
-        raise StickslipInputError(
-            f"engine: the {what} closed-loop matrix is defective (repeated eigenvalues without a full set of "
-            "eigenvectors); the fast engine cannot use it, use engine='reference'"
-        ) from None
+        raise _defective(what) from None
     Vinv_r = Winv[:nr].astype(complex)
     Vinv_r[cpx] += 1j * Winv[im_idx[cpx]]
-    # reconstruction residual of M = V Λ V⁻¹ on random vectors (O(N²) instead of a full product)
-    lam = w[reps].astype(complex)
-    lam[~cpx] = lam[~cpx].real
-    X = np.random.default_rng(12345).standard_normal((N, 3))
-    MX = M @ X
-    xi = Vinv_r @ X
-    recon = (Vr * weight) @ (lam[:, None] * xi)
-    recon = recon.real if np.iscomplexobj(recon) else recon
-    residual = float(np.linalg.norm(recon - MX) / max(np.linalg.norm(MX), 1e-300))
+    residual = _residual(M, lambda X: ((Vr * weight) @ (lam[:, None] * (Vinv_r @ X))).real)
     # ‖V‖₁ ‖V⁻¹‖₁ of the full complex V (a pair's conjugate columns and rows have equal moduli)
     cond = float(np.abs(Vr).sum(axis=0).max() * (weight[:, None] * np.abs(Vinv_r)).sum(axis=0).max())
-    if not np.isfinite(residual) or residual > MODAL_RESIDUAL_MAX or cond > MODAL_COND_MAX:
-        raise StickslipInputError(
-            f"engine: the fast engine cannot diagonalise the {what} closed loop accurately (eigenvector condition "
-            f"number {cond:.3g}, reconstruction residual {residual:.3g}; nearly repeated poles?); use "
-            "engine='reference'"
-        )
+    _check_accuracy(what, cond, residual)
     return _Modal(lam, nr, im_idx, np.ascontiguousarray(W), np.ascontiguousarray(Winv), Vr, Vinv_r, weight,
                   cond, residual)
 
