@@ -85,6 +85,16 @@ def _inverse_and_logdet(Z: np.ndarray) -> tuple[np.ndarray, float]:
     return inv, logdet
 
 
+def _sign_step(Z: np.ndarray, scaling: bool) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """One Newton step of the sign iteration, ``Z ← (Z / c + c Z⁻¹) / 2`` with the determinantal scaling
+    ``c = |det Z|^{1/N}`` (Byers 1987) or ``c = 1``: ``(new Z, Z⁻¹ of the old Z, c, relative change)``."""
+    inv, logdet = _inverse_and_logdet(Z)
+    c = float(np.exp(logdet / Z.shape[0])) if scaling else 1.0
+    Z_new = 0.5 * (Z / c + c * inv)
+    change = np.linalg.norm(Z_new - Z, 1) / max(np.linalg.norm(Z_new, 1), 1e-300)
+    return np.asfortranarray(Z_new), inv, c, float(change)
+
+
 def matrix_sign(H: np.ndarray) -> np.ndarray:
     """Sign of a matrix without imaginary-axis eigenvalues (scaled Newton iteration).
 
@@ -103,14 +113,9 @@ def matrix_sign(H: np.ndarray) -> np.ndarray:
         No convergence within :data:`SIGN_MAX_STEPS` steps or a singular iterate.
     """
     Z = np.array(H, dtype=float, order="F")
-    N = Z.shape[0]
     scaling = True
     for _ in range(SIGN_MAX_STEPS):
-        inv, logdet = _inverse_and_logdet(Z)
-        c = float(np.exp(logdet / N)) if scaling else 1.0
-        Z_new = 0.5 * (Z / c + c * inv)
-        change = np.linalg.norm(Z_new - Z, 1) / max(np.linalg.norm(Z_new, 1), 1e-300)
-        Z = np.asfortranarray(Z_new)
+        Z, _, _, change = _sign_step(Z, scaling)
         if not np.isfinite(change):
             break
         if change <= SIGN_TOL:
@@ -154,13 +159,9 @@ def lyapunov_sign(A: np.ndarray, W: np.ndarray) -> np.ndarray:
     k = Z.shape[0]
     scaling = True
     for _ in range(SIGN_MAX_STEPS):
-        inv, logdet = _inverse_and_logdet(Z)
-        c = float(np.exp(logdet / k)) if scaling else 1.0
+        Z, inv, c, change = _sign_step(Z, scaling)
         Wj = 0.5 * (Wj / c + c * (inv.T @ Wj @ inv))
         Wj = 0.5 * (Wj + Wj.T)
-        Z_new = 0.5 * (Z / c + c * inv)
-        change = np.linalg.norm(Z_new - Z, 1) / max(np.linalg.norm(Z_new, 1), 1e-300)
-        Z = np.asfortranarray(Z_new)
         if not np.isfinite(change):
             break
         if change <= SIGN_TOL:
