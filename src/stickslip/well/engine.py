@@ -30,11 +30,20 @@ from stickslip.errors import StickslipInputError, fail
 from stickslip.results import BASE_COLUMNS, Event, Phase, Result
 from stickslip.runs.overrides import RunSetup
 
-__all__ = ["ContactRun", "ContactSetup", "MAX_NODE_VALUES", "MAX_STEP", "check_contact", "contact_setup", "friction_schedule",
-           "simulate_setup", "time_step", "wellbore_contact"]
+__all__ = ["ContactRun", "ContactSetup", "MAX_NODE_VALUES", "MAX_STEP", "MIN_STEPS_PER_PERIOD", "STEPS_PER_PERIOD",
+           "check_contact", "contact_setup", "default_step", "friction_schedule", "simulate_setup", "time_step",
+           "wellbore_contact"]
 
 #: Longest time step of the contact engine [s] (first order; 1 ms is within 3 % of 0.2 ms on Well A).
 MAX_STEP = 1e-3
+
+#: Steps per fundamental period of the default step: backward Euler damps a mode of period T by the ratio
+#: ``zeta_h ~ pi h / T``, here <= 0.3 % (what 1 ms gives a field string, whose T >= 1 s).
+STEPS_PER_PERIOD = 1000
+
+#: Fewest steps per fundamental period a given ``[well] time_step`` may leave: below, ``zeta_h > 0.15`` and the
+#: numerical decay ``exp(-2 pi^2 h / T)`` removes over 60 % of a free oscillation per period.
+MIN_STEPS_PER_PERIOD = 20
 
 #: Most node values one run records per array (speeds, angles, states: ~160 MB each).
 MAX_NODE_VALUES = 20_000_000
@@ -247,8 +256,43 @@ def contact_setup(scenario, setup: RunSetup, friction_scale: float = 1.0) -> Con
     cs, md, on = wellbore_contact(scenario, setup.plant.string, setup.law, setup.wob, friction_scale)
     sched = friction_schedule(scenario, setup.law, setup.wob, friction_scale, setup.duration)
     base = {f.name: getattr(setup, f.name) for f in fields(RunSetup)}
-    return ContactSetup(**base, contact=cs, md=md, on_bottom=on, time_step=scenario.spec.well.time_step,
+    return ContactSetup(**base, contact=cs, md=md, on_bottom=on, time_step=_run_step(scenario, setup.plant.string),
                         friction=sched)
+
+
+def _fundamental_period(string) -> float:
+    """Period [s] of the first elastic mode of the chain with free ends (its fastest low mode), inf if none."""
+    from stickslip.model.geometry import first_elastic_frequency
+
+    if string.n < 2:
+        return math.inf
+    w1 = first_elastic_frequency(string.J, string.k)
+    return 2.0 * math.pi / w1 if w1 > 0 else math.inf
+
+
+def default_step(string) -> float:
+    """The contact engine's step when ``[well] time_step`` is not given [s]: ``min(1 ms, T_1 / 1000)``.
+
+    ``T_1`` is the period of the chain's first elastic mode with free ends
+    (:func:`stickslip.model.geometry.first_elastic_frequency`).  Backward Euler adds the damping ratio
+    ``~ pi h / T_1`` to that mode (and less to the slower ones), so :data:`STEPS_PER_PERIOD` steps per period
+    keep it below 0.3 %.  Field strings (``T_1 >= 1 s``: ~800 m of pipe or more) keep 1 ms; a laboratory rod
+    (``T_1 ~ 0.1 s``) gets ~0.1 ms, without which the numerical damping can remove its stick-slip cycle.
+    """
+    return min(MAX_STEP, _fundamental_period(string) / STEPS_PER_PERIOD)
+
+
+def _run_step(scenario, string) -> float:
+    """The step of one run: the given ``[well] time_step`` (refused if too coarse for the chain) or :func:`default_step`."""
+    spec = scenario.spec.well
+    if "time_step" not in spec.model_fields_set:
+        return default_step(string)
+    period = _fundamental_period(string)
+    if spec.time_step * MIN_STEPS_PER_PERIOD > period:
+        raise fail(f"{scenario.source}: well.time_step", f"leaves fewer than {MIN_STEPS_PER_PERIOD} steps in the "
+                   f"string's fundamental period ({period:.4g} s); at most {period / MIN_STEPS_PER_PERIOD:.3g} s, "
+                   f"or omit it for the default {default_step(string):.3g} s", f"{spec.time_step:g} s")
+    return float(spec.time_step)
 
 
 def time_step(dt_out: float, largest: float, sample_time: float = 0.0) -> float:
