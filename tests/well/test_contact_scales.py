@@ -175,7 +175,8 @@ def test_with_wellbore_friction_it_agrees_with_the_independent_event_driven_solu
 def test_steady_sliding_top_torque_is_the_wall_torque_plus_bit_plus_damping():
     """Stiff PI at 20 rad/s, static = kinetic on the wall: the mean top torque over the last second equals
     μ g ρ sin 60° Σ A L r (rod and collar, no mud) + μ_c W R_b (the Karnopp weakening is e^-18 at 20 rad/s)
-    + d_top ω, within 0.5 % (the PI's residual oscillation; the node sums are exact for a straight hole)."""
+    + d_top ω, within 0.5 % (measured 0.15 %: the PI's residual oscillation; the node sums are exact for a straight
+    hole)."""
     equal = {"cased": {"static": 0.25, "kinetic": 0.25}, "open": {"static": 0.25, "kinetic": 0.25}}
     res = simulate(load(lab(equal, duration=3.0, reference=20.0)))
     assert not [e for e in res.events if e.kind == "stick"]
@@ -222,7 +223,7 @@ def twins() -> tuple[dict, dict]:
         data["bit_rock"]["wob"] = "22 klbf" if field else 22e3 * LBF
         data["controller"] = {"type": "pi", "reference": "90 rpm" if field else 90 * 2 * math.pi / 60}
         del data["top_drive"]
-        data["simulation"] = {"duration": 2.0, "dt_out": 0.01}
+        data["simulation"] = {"duration": 12.0, "dt_out": 0.01}
         well = data["well"]
         well.update(hole_depth=length(9000.0), shoe_depth=length(shoe), mud_density="10.5 lb/gal" if field else 10.5 * PPG,
                     survey={"md_unit": "ft", "md": md} if field else {"md": [x * FT for x in md]})
@@ -234,7 +235,8 @@ def twins() -> tuple[dict, dict]:
 
 def test_a_well_in_field_units_equals_its_si_twin_in_torque_drag_and_simulate(tmp_path):
     """torque-drag CSV and summary (SI output) to 1e-9 relative; the field-unit CSV (``--units field``) is the SI
-    one through the exact factors 1 ft = 0.3048 m, 1 lbf = 4.4482216152605 N; a 2 s contact run to 1e-9."""
+    one through the exact factors 1 ft = 0.3048 m, 1 lbf = 4.4482216152605 N; a 12 s contact run (the bit breaks
+    away and sticks again) to 1e-9 (measured 1e-12: the unit conversions' round-off)."""
     si, field = twins()
     out = {}
     for name, data in (("si", si), ("field", field)):
@@ -262,5 +264,5 @@ def test_a_well_in_field_units_equals_its_si_twin_in_torque_drag_and_simulate(tm
     for col in ("omega_top", "omega_bit", "torque_top", "torque_bit"):
         np.testing.assert_allclose(getattr(r_field, col), getattr(r_si, col), rtol=1e-9,
                                    atol=1e-9 * np.max(np.abs(getattr(r_si, col))))
-    assert [e.kind for e in r_field.events] == [e.kind for e in r_si.events]
+    assert [e.kind for e in r_field.events] == [e.kind for e in r_si.events] and len(r_si.events) >= 2
     np.testing.assert_allclose([e.t for e in r_field.events], [e.t for e in r_si.events], atol=1e-9)

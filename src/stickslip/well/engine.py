@@ -38,7 +38,7 @@ __all__ = ["ContactRun", "ContactSetup", "MAX_NODE_VALUES", "MAX_STEP", "MIN_STE
 MAX_STEP = 1e-3
 
 #: Steps per fundamental period of the default step: backward Euler damps a mode of period T by the ratio
-#: ``zeta_h ~ pi h / T``, here <= 0.3 % (what 1 ms gives a field string, whose T >= 1 s).
+#: ``zeta_h ~ pi h / T``, here <= 0.3 % (what 1 ms gives a field string of ~600 m or more, T >= 1 s).
 STEPS_PER_PERIOD = 1000
 
 #: Fewest steps per fundamental period a given ``[well] time_step`` may leave: below, ``zeta_h > 0.15`` and the
@@ -276,7 +276,7 @@ def default_step(string) -> float:
     ``T_1`` is the period of the chain's first elastic mode with free ends
     (:func:`stickslip.model.geometry.first_elastic_frequency`).  Backward Euler adds the damping ratio
     ``~ pi h / T_1`` to that mode (and less to the slower ones), so :data:`STEPS_PER_PERIOD` steps per period
-    keep it below 0.3 %.  Field strings (``T_1 >= 1 s``: ~800 m of pipe or more) keep 1 ms; a laboratory rod
+    keep it below 0.3 %.  Field strings (``T_1 >= 1 s``: ~600 m of drill pipe or more) keep 1 ms; a laboratory rod
     (``T_1 ~ 0.1 s``) gets ~0.1 ms, without which the numerical damping can remove its stick-slip cycle.
     """
     return min(MAX_STEP, _fundamental_period(string) / STEPS_PER_PERIOD)
