@@ -33,6 +33,8 @@ CONVERSIONS = [
     ("1 kft", "length", 1000 * FT),
     ("7850 kg/m^3", "density", 7850.0),
     ("62.4 lb/ft^3", "density", 62.4 * LB / FT**3),
+    ("10.5 ppg", "density", 10.5 * LB / (231 * IN**3)),  # mud weight: pounds per US gallon (231 in^3), 1 258 kg/m^3
+    ("10.5 lb/gal", "density", 10.5 * LB / (231 * IN**3)),
     ("1 rad/s", "speed", 1.0),
     ("90 deg/s", "speed", math.pi / 2),
     ("50 %", "dimensionless", 0.5),

@@ -48,6 +48,7 @@ def registry():
     ureg = pint.UnitRegistry()
     ureg.define("klbf = 1000 * lbf")
     ureg.define("kft = 1000 * ft")
+    ureg.define("ppg = pound / gallon")  # mud weight in pounds per US gallon (119.826 kg/m^3)
     return ureg
 
 
