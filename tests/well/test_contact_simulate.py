@@ -153,3 +153,26 @@ def test_a_run_that_would_record_too_many_node_values_is_refused_in_one_line(tmp
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "simulation.dt_out" in err[0] and "0.01 s" in err[0], err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("delta", [2.0, 1.5])
+def test_a_stribeck_bit_law_of_any_exponent_converges_to_the_exact_engine(delta):
+    """Stribeck law ``μ_c + (μ_s − μ_c) exp(−(|ω|/v_s)^δ)`` at the bit (δ = 2 is its default; the contact
+    engine took δ = 1 only before), no wellbore friction, open loop 12 kN·m for 12 s with stick-slip.  The
+    event-driven reference engine (root finding, rtol 1e-8) is the independent check: the same event sequence,
+    events within 0.01 s at h = 0.25 ms, and the mean bit-speed error falling at first order (1 ± 0.25) from
+    h = 1 to 0.125 ms, as for the Karnopp law above (backward Euler, weakening lagged one step)."""
+    rock = {"law": "stribeck", "R_b": 0.1556, "mu_s": 0.8, "mu_c": 0.5, "v_s": 1.0, "delta": delta, "wob": 100e3}
+    ref = simulate(scenario_from_dict(frictionless(12.0, 1e-3, bit_rock=rock)), engine="reference")
+    assert len([e for e in ref.events if e.kind == "stick"]) >= 2
+    steps = [1e-3, 5e-4, 2.5e-4, 1.25e-4]
+    errors = []
+    for h in steps:
+        res = simulate(scenario_from_dict(frictionless(12.0, h, bit_rock=copy.deepcopy(rock))))
+        assert res.meta["engine"] == "contact"
+        errors.append(np.mean(np.abs(res.omega_bit - ref.omega_bit)))
+        if h <= 2.5e-4:
+            assert [e.kind for e in res.events] == [e.kind for e in ref.events]
+            assert max(abs(a.t - b.t) for a, b in zip(res.events, ref.events)) < 0.01
+    order = np.polyfit(np.log(steps), np.log(errors), 1)[0]
+    assert order == pytest.approx(1.0, abs=0.25), (errors, order)

@@ -6,11 +6,12 @@ set-valued friction law::
 
     f_i = b_i(ω_i) sgn(ω_i)           ω_i ≠ 0   (slipping)
     f_i ∈ [-S_i, S_i]                  ω_i = 0   (stuck: the torque it needs stays inside the static cone)
-    b_i(ω) = K_i + (S_i - K_i) exp(-a_i (|ω| - v_i)⁺)    (a_i = ∞: the kinetic value once |ω| > v_i)
+    b_i(ω) = K_i + (S_i - K_i) exp(-(a_i (|ω| - v_i)⁺)^δ_i)    (a_i = ∞: the kinetic value once |ω| > v_i)
 
 with static capacity S_i and kinetic torque K_i [N·m] (e.g. ``μ N r`` from
 :func:`stickslip.well.nodes.node_friction`; at the bit a Karnopp law:
-``S = μ_s W R``, ``K = μ_c W R``, ``a = γ_b / v_f``).  The threshold speed
+``S = μ_s W R``, ``K = μ_c W R``, ``a = γ_b / v_f``, ``δ = 1``; a Stribeck law:
+``a = 1 / v_s`` and its exponent δ).  The threshold speed
 v_i [rad/s] (default 0) keeps the static level up to |ω| = v_i: with a_i = ∞
 this is the friction law of Aarsnes & Shor (2018; ``o_thres`` in their
 open model), static below the threshold speed, kinetic above.
@@ -85,6 +86,9 @@ class ContactString:
         Rate a_i [s/rad] of the fall from S_i to K_i with speed (``inf``: at once).
     threshold : ndarray, shape (n,), optional
         Speed v_i [rad/s] up to which a slipping node keeps the static level S_i (default 0).
+    power : ndarray, shape (n,), optional
+        Exponent δ_i of the fall, ``exp(-(a_i (|ω| - v_i)⁺)^δ_i)`` (the Stribeck curve's shape factor,
+        Armstrong-Hélouvry, Dupont & Canudas de Wit 1994, Automatica 30: 1083; default 1, exponential) [-].
     """
 
     J: np.ndarray
@@ -95,6 +99,7 @@ class ContactString:
     kinetic: np.ndarray
     decay: np.ndarray | None = None
     threshold: np.ndarray | None = None
+    power: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = np.asarray(self.J).size
@@ -115,6 +120,10 @@ class ContactString:
         if not np.all(np.isfinite(thr)) or np.any(thr < 0):
             raise StickslipInputError(f"contact.threshold: needs {n} finite values >= 0, got {np.asarray(thr).tolist()}")
         object.__setattr__(self, "threshold", np.array(thr, dtype=float))
+        power = np.ones(n) if self.power is None else np.broadcast_to(np.asarray(self.power, dtype=float), (n,))
+        if not np.all(np.isfinite(power)) or np.any(power <= 0):
+            raise StickslipInputError(f"contact.power: needs {n} finite values > 0, got {np.asarray(power).tolist()}")
+        object.__setattr__(self, "power", np.array(power, dtype=float))
 
     @property
     def n(self) -> int:
@@ -122,10 +131,10 @@ class ContactString:
         return self.J.size
 
     @classmethod
-    def from_string(cls, string, static, kinetic, decay=None, threshold=None) -> "ContactString":
+    def from_string(cls, string, static, kinetic, decay=None, threshold=None, power=None) -> "ContactString":
         """From a :class:`~stickslip.model.drillstring.Drillstring` and per-node friction [N·m]."""
         return cls(J=string.J, k=string.k, c=string.c, d=string.d, static=static, kinetic=kinetic, decay=decay,
-                   threshold=threshold)
+                   threshold=threshold, power=power)
 
 
 @dataclass
@@ -339,7 +348,7 @@ def _drive(step, h, r, v, phi, z, ctrl_i, ctrl_f, cr, act_i, act_f, noise, k_noi
 def _run(chain, ctrl_i, ctrl_f, P, sched, fsched, act, params, counts, state0, out, events):  # pragma: no cover
     """Time-step the chain; returns (events written, total iterations, max iterations, status).
 
-    Packed arguments: ``chain = (J, k, c, d, S, K, decay, threshold)`` (S and K are overwritten from
+    Packed arguments: ``chain = (J, k, c, d, S, K, decay, threshold, power)`` (S and K are overwritten from
     ``fsched`` at its switching times); the controller as sparse entries
     ``ctrl_i = (cx_idx, gx_row, gx_idx, sx_idx)``, ``ctrl_f = (cx_val, cz, g_u, g_r, gx_val, sx_val, sz, sat)``
     and ``P = (I - h F)^-1``; ``sched = (times, values)`` of the drive; ``fsched = (times, S rows, K rows)``
@@ -348,7 +357,7 @@ def _run(chain, ctrl_i, ctrl_f, P, sched, fsched, act, params, counts, state0, o
     (updated in place; ``z`` all top-drive states); ``out = (speeds, torques, angles, top states)``;
     ``events = (t, node, kind)`` buffers.
     """
-    J, k, c, d, S, K, decay, thr = chain
+    J, k, c, d, S, K, decay, thr, power = chain
     _cx_idx, gx_row, gx_idx, _sx_idx = ctrl_i
     _cx_val, _ctrl_z, g_u, g_r, gx_val, _sx_val, _sz, _sat = ctrl_f
     sched_t, sched_v = sched
@@ -433,7 +442,10 @@ def _run(chain, ctrl_i, ctrl_f, P, sched, fsched, act, params, counts, state0, o
             elif sharp[i]:
                 b = K[i]
             else:
-                b = K[i] + (S[i] - K[i]) * math.exp(-decay[i] * excess)
+                x = decay[i] * excess
+                if power[i] != 1.0:
+                    x = x ** power[i]
+                b = K[i] + (S[i] - K[i]) * math.exp(-x)
             slide[i] = h * b
             stick[i] = h * S[i]
         q[0] += h * u
@@ -647,7 +659,7 @@ def simulate_contact(cs: ContactString, form, duration: float, dt: float = 1e-3,
     out_phi = np.zeros((points, n))
     out_z = np.zeros((points, n_top))
     n_ev, total, worst, status = _run(
-        (cs.J, cs.k, cs.c, cs.d, f_S[0].copy(), f_K[0].copy(), cs.decay, cs.threshold),
+        (cs.J, cs.k, cs.c, cs.d, f_S[0].copy(), f_K[0].copy(), cs.decay, cs.threshold, cs.power),
         (cx_idx.astype(np.int64), gx_row.astype(np.int64), gx_idx.astype(np.int64), sx_idx.astype(np.int64)),
         (ctrl["cx"][cx_idx], ctrl["cz"], ctrl["g_u"], ctrl["g_r"], ctrl["G_x"][gx_row, gx_idx], ctrl["sx"][sx_idx],
          ctrl["sz"], ctrl["sat"]), P,

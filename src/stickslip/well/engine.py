@@ -7,8 +7,8 @@ the bit is, else off bottom; ``normal_force = "weight"`` keeps only the weight
 term, Aarsnes & Shor 2018, eq. 6), static ``μ_s N r`` and kinetic ``μ_k N r``
 per node with the threshold speed of ``[well.friction]``, and on bottom the
 bit law on the bit node (Karnopp: ``S = μ_s W R``, ``K = μ_c W R``, fall rate
-``γ_b / v_f``; Stribeck with ``δ = 1``: fall rate ``1 / v_s``, the viscous
-``c_v`` as a bit damper).  The wellbore share of the bit node (half an element
+``γ_b / v_f``; Stribeck: fall rate ``1 / v_s`` with its exponent ``δ``, the
+viscous ``c_v`` as a bit damper).  The wellbore share of the bit node (half an element
 of collar) follows the bit law's velocity weakening there.
 
 :func:`simulate_setup` runs :func:`stickslip.sim.contact.simulate_contact` on
@@ -90,16 +90,14 @@ class ContactRun(Result):
     node_omega: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
 
-def _bit_law(law, wob: float, where: str) -> tuple[float, float, float, float]:
-    """Static and kinetic bit torque [N·m], fall rate [s/rad] and viscous damper [N·m·s/rad] of the bit law."""
+def _bit_law(law, wob: float, where: str) -> tuple[float, float, float, float, float]:
+    """Static and kinetic bit torque [N·m], fall rate [s/rad], viscous damper [N·m·s/rad] and fall exponent [-]
+    of the bit law."""
     family = law.to_dict()["law"]
     if family == "karnopp":
-        return law.static_torque(wob), law.mu_c * wob * law.R_b, law.gamma_b / law.v_f, 0.0
+        return law.static_torque(wob), law.mu_c * wob * law.R_b, law.gamma_b / law.v_f, 0.0, 1.0
     if family == "stribeck":
-        if law.delta != 1.0:
-            raise fail(f"{where}bit_rock.delta", "the contact engine takes the Stribeck law with delta = 1 "
-                       "(exponential weakening) only; use engine='fast'", law.delta)
-        return law.static_torque(wob), law.mu_c * wob * law.R_b, 1.0 / law.v_s, law.c_v
+        return law.static_torque(wob), law.mu_c * wob * law.R_b, 1.0 / law.v_s, law.c_v, float(law.delta)
     raise fail(f"{where}bit_rock.law", "the contact engine takes the karnopp or stribeck law", family)
 
 
@@ -169,13 +167,13 @@ def _node_tables(scenario, law, wob: float, scale: float):
     if not on:
         nf = _node_friction(scenario, False, 0.0, 0.0, scale)
         return nf.static_torque.copy(), nf.kinetic_torque.copy(), None, nf.md, False
-    S_b, K_b, rate, c_v = _bit_law(law, wob, src)
+    S_b, K_b, rate, c_v, power = _bit_law(law, wob, src)
     tb = spec.bit_torque if spec.bit_torque is not None else K_b
     nf = _node_friction(scenario, True, wob, tb, scale)
     S, K = nf.static_torque.copy(), nf.kinetic_torque.copy()
     S[-1] += S_b
     K[-1] += K_b
-    return S, K, (rate, c_v), nf.md, True
+    return S, K, (rate, c_v, power), nf.md, True
 
 
 def wellbore_contact(scenario, string, law=None, wob=None, friction_scale: float = 1.0):
@@ -209,14 +207,16 @@ def wellbore_contact(scenario, string, law=None, wob=None, friction_scale: float
         raise fail("drillstring", "the contact engine needs the chain of the sections", string.n)
     S, K, bit, md, on = _node_tables(scenario, law, float(wob.values[0]), friction_scale)
     decay = np.full(S.size, np.inf)
+    power = np.ones(S.size)
     threshold = np.full(S.size, float(scenario.spec.well.friction.threshold_speed))
     d = np.asarray(string.d, dtype=float).copy()
     if on:
         decay[-1] = bit[0]
+        power[-1] = bit[2]
         threshold[-1] = 0.0
         d[-1] += bit[1]
     cs = ContactString(J=string.J, k=string.k, c=string.c, d=d, static=S, kinetic=K, decay=decay,
-                       threshold=threshold)
+                       threshold=threshold, power=power)
     return cs, md, on
 
 
