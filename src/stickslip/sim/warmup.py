@@ -8,7 +8,8 @@ the sources and numba's version are unchanged.
 
 What is compiled: a single run and a one-thread and a threaded batch on the modal engine (the paper's
 closed loop, and its open loop: a torque schedule) and on the Runge–Kutta engine (sliding-mode
-control), each 2 s long — the specialisations every command uses.
+control), each 2 s long — the specialisations every command uses; and the contact engine (friction at
+every node, for a scenario with ``[well]``: Well A off bottom, 2 s; ≈ 8 s CPU to compile).
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ from pathlib import Path
 
 #: Shipped scenarios whose runs compile every kernel specialisation the commands use.
 SCENARIOS = ("paper-closed-loop", "paper-open-loop", "paper-smc")
+#: A shipped scenario with a ``[well]``: its run compiles the contact engine's kernel.
+WELL_SCENARIO = "well-a-offbottom"
 
 
 def _scenarios() -> Path:
@@ -52,6 +55,9 @@ def warm(quiet: bool = False) -> float:
                 batch_runs(prepare_fast(p, top, dt_out=0.01), [sc.law] * 2, [sc.wob] * 2, duration=2.0,
                            parallel=parallel)
         say(f"  {name} ({res.meta.get('method', 'modal')}): {time.process_time() - t1:.1f} s")
+    t1 = time.process_time()
+    simulate(load_scenario(_scenarios() / f"{WELL_SCENARIO}.toml"), engine="contact", duration=2.0)
+    say(f"  {WELL_SCENARIO} (contact): {time.process_time() - t1:.1f} s")
     spent = time.process_time() - t0
     say(f"kernels ready ({spent:.1f} s CPU), cache in {Path(__file__).resolve().parent}/**/__pycache__")
     return spent
