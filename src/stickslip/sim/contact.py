@@ -314,11 +314,14 @@ def _sample(step, r, v, phi, z, ctrl_i, ctrl_f, cr, act_i, act_f, noise, k_noise
 
 
 @njit(cache=True, inline="always")
-def _drive(step, h, r, v, phi, z, ctrl_i, ctrl_f, cr, act_i, act_f, noise, k_noise, u_out):  # pragma: no cover
+def _drive(step, h, r, v, phi, z, ctrl, act, k_noise, u_out):  # pragma: no cover
     """The top-drive torque over one step: ``u_out = [applied torque (its mean over the step), command the
     controller is told about, top speed it sees, motor torque at the start of the step]``; the actuator's
     held values (at a sample instant) and its motor state (to the end of the step) advance.
-    Returns the next noise index."""
+    ``ctrl = (ctrl_i, ctrl_f, cr)`` the controller, ``act = (act_i, act_f, noise)`` the actuator (as
+    :func:`_run` takes them).  Returns the next noise index."""
+    ctrl_i, ctrl_f, cr = ctrl
+    act_i, act_f, noise = act
     wrapped, sampled, every_sample, motor, nz = act_i[0], act_i[1], act_i[2], act_i[4], act_i[5]
     y0 = v[0]
     if wrapped == 0:
@@ -415,7 +418,7 @@ def _run(chain, ctrl_i, ctrl_f, P, sched, fsched, act, params, counts, state0, o
                 S[i] = f_S[fseg, i]
                 K[i] = f_K[fseg, i]
         r = sched_v[seg]
-        k_noise = _drive(step, h, r, v, phi, z, ctrl_i, ctrl_f, cr, act_i, act_f, noise, k_noise, drive)
+        k_noise = _drive(step, h, r, v, phi, z, (ctrl_i, ctrl_f, cr), act, k_noise, drive)
         u = drive[0]
         for m in range(gx_idx.size):
             xs[m] = _seen_value(gx_idx[m], n, v, phi, drive[2])
