@@ -338,7 +338,10 @@ def _phases(events: list[Event], omega_bit: np.ndarray, t: np.ndarray) -> list[P
 
 
 def _peaks(t: np.ndarray, w: np.ndarray) -> list[tuple[float, float]]:
-    """Local maxima of the bit speed while slipping forward, on the grid (parabolic refinement)."""
+    """Local maxima of the bit speed while slipping forward, on the grid (parabolic refinement), that pass
+    the other engines' prominence filter (:func:`stickslip.sim.common.prominent_peaks`)."""
+    from stickslip.sim.common import prominent_peaks
+
     i = np.flatnonzero((w[1:-1] > w[:-2]) & (w[1:-1] >= w[2:]) & (w[1:-1] > 0)) + 1
     out = []
     for j in i:
@@ -346,7 +349,7 @@ def _peaks(t: np.ndarray, w: np.ndarray) -> list[tuple[float, float]]:
         den = a - 2 * b + c
         off = 0.5 * (a - c) / den if den != 0 else 0.0
         out.append((float(t[j] + off * (t[1] - t[0])), float(b - 0.25 * (a - c) * off)))
-    return out
+    return prominent_peaks(out, t, w)
 
 
 def _bit_torque(setup: ContactSetup, omega: np.ndarray, phi: np.ndarray, wob_t: np.ndarray) -> np.ndarray:
