@@ -62,6 +62,7 @@ import numpy as np
 from numba import njit
 
 from stickslip.errors import StickslipInputError
+from stickslip.sim.actuator_kernel import delayed_measurement, limited_command
 
 #: Event kinds in :attr:`ContactResult.events`.
 EVENT_KINDS = ("slip", "stick", "reverse")
@@ -293,23 +294,11 @@ def _sample(step, r, v, phi, z, ctrl_i, ctrl_f, cr, act_i, act_f, noise, k_noise
     if act_f[0] > 0.0:
         y += act_f[0] * noise[min(k_noise, noise.size - 1)]
         k_noise += 1
-    if act_f[1] > 0.0:
-        y = act_f[1] * np.rint(y / act_f[1])
-    nd = act_i[3]
-    if nd > 0:
-        b0 = nz + 3
-        oldest = z[b0]
-        for j in range(nd - 1):
-            z[b0 + j] = z[b0 + j + 1]
-        z[b0 + nd - 1] = y
-        y = oldest
+    y = delayed_measurement(y, act_f[1], z, nz + 3, act_i[3])
     z[nz] = y
     u = _law(r, y, v, phi, z, ctrl_i, ctrl_f, cr)
     prev = z[nz + 1] if step > 0 else 0.0
-    if act_f[3] < np.inf:
-        du = act_f[3] * act_f[4]
-        u = min(max(u, prev - du), prev + du)
-    z[nz + 1] = min(max(u, -act_f[2]), act_f[2])
+    z[nz + 1] = limited_command(u, prev, act_f[3] * act_f[4] if act_f[3] < np.inf else np.inf, act_f[2])
     return k_noise
 
 

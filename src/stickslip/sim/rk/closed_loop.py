@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from stickslip.sim.actuator_kernel import delayed_measurement, limited_command
 from stickslip.sim.laws_kernel import _law, choose_mode, static_torque
 from stickslip.sim.rk.layout import (
     ACT_BUFFER, ACT_MOTOR, ACT_U, ACT_Y, FP_CR, FP_EPS, FP_NOISE, FP_QUANT, FP_RL, FP_SG, FP_SR, FP_TAU, FP_TL,
@@ -174,26 +175,12 @@ def _update(fm, im, inp, t, z, noise, inoise):
             return -1
         y += sd * noise[inoise]
         inoise += 1
-    q = fm[ofp + FP_QUANT]
-    if q > 0.0:
-        y = q * np.rint(y / q)
-    nd = im[IM_DELAY]
-    if nd > 0:
-        b0 = base + ACT_BUFFER
-        oldest = z[b0]
-        for j in range(nd - 1):
-            z[b0 + j] = z[b0 + j + 1]
-        z[b0 + nd - 1] = y
-        y = oldest
+    y = delayed_measurement(y, fm[ofp + FP_QUANT], z, base + ACT_BUFFER, im[IM_DELAY])
     z[base + ACT_Y] = y
     u = _torque(fm, im, z, y, inp[IN_R], True)[0]
     prev = z[base + ACT_U] if t > 0.0 else 0.0
     rl = fm[ofp + FP_RL]
-    if rl < np.inf:
-        step = rl * fm[ofp + FP_TS]
-        u = min(max(u, prev - step), prev + step)
-    lim = fm[ofp + FP_TL]
-    z[base + ACT_U] = min(max(u, -lim), lim)
+    z[base + ACT_U] = limited_command(u, prev, rl * fm[ofp + FP_TS] if rl < np.inf else np.inf, fm[ofp + FP_TL])
     return inoise
 
 
