@@ -515,10 +515,32 @@ def main(argv: list[str] | None = None) -> int:
 
     import numpy as np
 
-    with warnings.catch_warnings(), np.errstate(all="ignore"):
-        warnings.simplefilter("ignore", RuntimeWarning)
-        warnings.showwarning = _show_warning
-        return _main(argv)
+    previous = sys.unraisablehook
+    sys.unraisablehook = lambda unraisable: _interrupt_again(unraisable, previous)
+    try:
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore", RuntimeWarning)
+            warnings.showwarning = _show_warning
+            return _main(argv)
+    finally:
+        sys.unraisablehook = previous
+
+
+def _interrupt_again(unraisable, previous) -> None:
+    """``sys.unraisablehook`` of a command: a Ctrl-C that lands in a C callback (numba compiling a kernel
+    calls back through llvmlite's ctypes) is "ignored" by Python, which prints a traceback and drops the
+    interrupt.  Raise it again in the main thread instead, so that the command stops with its one
+    ``interrupted`` line; any other unraisable exception goes to the previous hook."""
+    if issubclass(unraisable.exc_type, KeyboardInterrupt):
+        import _thread
+        import threading
+
+        # from another thread, once this hook has returned (raised here, it would be "ignored" again)
+        timer = threading.Timer(0.05, _thread.interrupt_main)
+        timer.daemon = True
+        timer.start()
+        return
+    previous(unraisable)
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:

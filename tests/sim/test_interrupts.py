@@ -148,3 +148,28 @@ def test_a_killed_runs_temporary_folder_is_removed_by_the_next_run(tmp_path):
     assert list(tmp_path.glob(".res.tmp-*")) and not out.exists()
     assert main(["simulate", str(_scenario(tmp_path, "5 s")), "--out", str(out), "--quiet"]) == 0
     assert not list(tmp_path.glob(".res.tmp-*")) and owner(out) == "simulate"
+
+
+def test_ctrl_c_inside_a_c_callback_still_interrupts_in_one_line(tmp_path, capsys, monkeypatch):
+    """A SIGINT that lands while numba compiles arrives inside llvmlite's ctypes callback, where Python
+    "ignores" it: it printed a traceback and the command went on (seen once in CI).  The CLI raises it again:
+    exit 130, the one ``interrupted`` line, nothing written.  A ctypes callback raising KeyboardInterrupt
+    stands in for the compiler here."""
+    import ctypes
+
+    import stickslip.api
+
+    def interrupted_in_callback(*args, **kwargs):
+        def boom():
+            raise KeyboardInterrupt
+
+        ctypes.CFUNCTYPE(None)(boom)()  # Python reports it as unraisable and carries on
+        time.sleep(2.0)  # the interrupt, raised again, lands within 0.05 s
+        raise AssertionError("the interrupt was dropped")
+
+    monkeypatch.setattr(stickslip.api, "simulate", interrupted_in_callback)
+    out = tmp_path / "res"
+    code = main(["simulate", str(_scenario(tmp_path, "30 s")), "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 130 and err == "interrupted\n", (code, err)
+    assert not out.exists()
