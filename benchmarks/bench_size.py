@@ -14,11 +14,13 @@ stabilisability/detectability check breaks down numerically (its Krylov test ove
 large n) the same gains are computed directly with python-control and the run records it.
 The §4.3 test: reference 12 rad/s, WOB 97 347 → 110 000 N at 50 s, from rest.
 
-Design: ``design_s`` = LQR + Kalman (``lqr_s``, ``kalman_s``).  From 128 states on both Riccati
-equations are solved by the matrix-sign iteration (:mod:`stickslip.control.riccati`); up to
---dense-upto the previous dense route (:func:`control.lqr` / :func:`control.lqe`, scipy's
-generalised Schur method) is timed in the same process for the ratio and the agreement of the
-gains.
+Design: ``design_s`` = LQR + Kalman (``lqr_s``, ``kalman_s``), including the plant's modal
+decomposition (cache cleared).  From 128 states on both Riccati equations are solved by Kleinman's
+iteration in the plant's modal coordinates (:mod:`stickslip.control.modal_riccati`; each row
+records its steps and residual); up to --dense-upto the dense route (:func:`control.lqr` /
+:func:`control.lqe`, scipy's generalised Schur method) and up to --sign-upto the previous
+long-string route (matrix sign function, :mod:`stickslip.control.riccati`) are timed in the same
+process for the ratios and the agreement of the gains.
 
 Big strings (``big``): every --big-sizes n is designed (LQR + Kalman) and prepared (modal
 preparation, model cache cleared) once per BLAS thread count in --threads (``threadpoolctl``
@@ -51,6 +53,7 @@ from threadpoolctl import threadpool_limits
 
 import stickslip.sim.fast as fast_engine
 from common import host, write_result
+import stickslip.control.modal_riccati as modal_riccati
 import stickslip.control.riccati as riccati
 import stickslip.sim.modal.prepare as modal_prepare
 from stickslip.bitrock import Karnopp
@@ -118,14 +121,16 @@ def design(n: int):
     p = plant(preset("paper", n_pipe=n - 3))
     im = InternalModel.step()
     notes = {}
-    with warnings.catch_warnings():
+    modal_riccati._CACHE.clear()  # the plant's decomposition is part of the design's cost
+    with warnings.catch_warnings(), _ModalCount() as modal:
         warnings.simplefilter("ignore", RuntimeWarning)
         t0, c0 = time.perf_counter(), time.process_time()
         gains = _gains(p, im, weights(p), notes)
         t1, c1 = time.perf_counter(), time.process_time()
         obs = _observer(p, notes)
         t2, c2 = time.perf_counter(), time.process_time()
-    notes.update(lqr_s=t1 - t0, kalman_s=t2 - t1, lqr_cpu_s=c1 - c0, kalman_cpu_s=c2 - c1)
+    notes.update(lqr_s=t1 - t0, kalman_s=t2 - t1, lqr_cpu_s=c1 - c0, kalman_cpu_s=c2 - c1,
+                 modal_route=modal.routes)
     top = ObserverTrackingController(p, gains, obs, im, Schedule.constant(12.0))
     return p, top, notes
 
@@ -174,6 +179,43 @@ def _timed_prepare(p, top, previous: bool = False) -> tuple[float, float, object
         fast_engine.clear_caches()
 
 
+class _ModalCount:
+    """Records each modal Kleinman solution (:func:`modal_riccati.care_gain`): states, steps, residual."""
+
+    def __init__(self):
+        self.routes, self.own = [], modal_riccati.care_gain
+
+    def __enter__(self):
+        def counted(A, *args, **kwargs):
+            sol = self.own(A, *args, **kwargs)
+            self.routes.append({"states": int(A.shape[0]), "kleinman_steps": sol.steps, "residual": sol.residual})
+            return sol
+        modal_riccati.care_gain = counted
+        return self
+
+    def __exit__(self, *exc):
+        modal_riccati.care_gain = self.own
+
+
+def sign_route(n: int, p, top) -> dict:
+    """The previous long-string route (matrix sign function, :func:`riccati.solve_care`) on the same two
+    Riccati equations, in the same process: times and the agreement of the gains with the modal route."""
+    A_bar, B_bar, _ = augmented_plant(p, InternalModel.step())
+    t0, c0 = time.perf_counter(), time.process_time()
+    X = riccati.solve_care_threads(A_bar, B_bar[:, None], np.diag(weights(p)), np.array([[R_LQR]]))
+    t1, c1 = time.perf_counter(), time.process_time()
+    G = np.column_stack([p.B, p.B1])
+    P = riccati.solve_care_threads(p.A.T, p.C[:, None], G @ np.diag(PROCESS_NOISE) @ G.T,
+                                   np.array([[MEASUREMENT_NOISE]]))
+    t2, c2 = time.perf_counter(), time.process_time()
+    K, L = (B_bar @ X) / R_LQR, (P @ p.C) / MEASUREMENT_NOISE
+    K_new, L_new = top.gains.K_bar, top.observer.L
+    return {"sign_lqr_s": t1 - t0, "sign_kalman_s": t2 - t1, "sign_design_s": t2 - t0,
+            "sign_design_cpu_s": (c1 - c0) + (c2 - c1),
+            "K_max_rel_diff_vs_sign": float(np.max(np.abs(K_new - K)) / np.max(np.abs(K))),
+            "L_max_rel_diff_vs_sign": float(np.max(np.abs(L_new - L)) / np.max(np.abs(L)))}
+
+
 class _NewtonCount:
     """Counts the Newton refinements of the sign-function CARE solutions (the route taken)."""
 
@@ -191,7 +233,7 @@ class _NewtonCount:
         riccati.newton_refine = self.own
 
 
-def big_string(n: int, threads: list[int], previous_upto: int) -> dict:
+def big_string(n: int, threads: list[int], previous_upto: int, sign_upto: int = 0) -> dict:
     """Design (LQR + Kalman) and modal preparation of n elements once per BLAS thread count."""
     out = {"n": n, "plant_states": 2 * n - 1, "by_threads": {}}
     for t in threads:
@@ -201,6 +243,9 @@ def big_string(n: int, threads: list[int], previous_upto: int) -> dict:
             row = {"design_s": notes["lqr_s"] + notes["kalman_s"],
                    "design_cpu_s": notes["lqr_cpu_s"] + notes["kalman_cpu_s"], **notes,
                    "newton_refinements": newton.calls}
+            if n <= sign_upto:
+                row.update(sign_route(n, p, top))
+                row["speed_up_vs_sign"] = row["sign_design_s"] / row["design_s"]
             t_prep, c_prep, model = _timed_prepare(p, top)
             row.update(prepare_s=t_prep, prepare_cpu_s=c_prep, closed_loop_states=model.N,
                        eigvec_cond=model.modal_info["eigvec_cond"], modal_residual=model.modal_info["modal_residual"])
@@ -295,6 +340,8 @@ def main() -> None:
     ap.add_argument("--previous-prepare-upto", type=int, default=512,
                     help="time the previous modal preparation up to this n")
     ap.add_argument("--only-big", action="store_true", help="only the big-string rows (no simulations)")
+    ap.add_argument("--sign-upto", type=int, default=1024,
+                    help="time the previous long-string design (matrix sign function) up to this n")
     args = ap.parse_args()
     if args.only_big:
         args.sizes = []
@@ -309,7 +356,7 @@ def main() -> None:
     bigs = []
     for n in args.big_sizes:
         bigs.append(big_string(n, args.threads if n <= args.threads_max_n else args.threads[:1],
-                               args.previous_prepare_upto))
+                               args.previous_prepare_upto, args.sign_upto))
         print(json.dumps(bigs[-1]), flush=True, file=sys.stderr)  # partial results survive an interrupted run
     ns = [r["n"] for r in rows]
     big = next((r for r in rows if r["n"] == TARGET_N), None)

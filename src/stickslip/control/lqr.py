@@ -71,7 +71,8 @@ def reference_input(plant: Plant, internal_model: InternalModel) -> np.ndarray:
     return np.concatenate([np.zeros(plant.m), internal_model.B_c])
 
 
-def unreachable_modes(A: np.ndarray, B: np.ndarray, only_unstable: bool = False) -> list[complex]:
+def unreachable_modes(A: np.ndarray, B: np.ndarray, only_unstable: bool = False,
+                      eigenvalues: np.ndarray | None = None) -> list[complex]:
     """Eigenvalues of ``A`` that the inputs ``B`` cannot move.
 
     First the Kalman test on :func:`control.ctrb`: a well-conditioned,
@@ -88,6 +89,9 @@ def unreachable_modes(A: np.ndarray, B: np.ndarray, only_unstable: bool = False)
     only_unstable : bool
         Only report modes with ``Re λ >= 0`` (stabilisability instead of
         controllability).
+    eigenvalues : ndarray, optional
+        The eigenvalues of ``A`` when already known (a long string's modal
+        decomposition); otherwise computed.
 
     Returns
     -------
@@ -102,10 +106,21 @@ def unreachable_modes(A: np.ndarray, B: np.ndarray, only_unstable: bool = False)
     B_hat = B / np.where(norms > 0, norms, 1.0)
     if k < KRYLOV_MAX_STATES and _krylov_full_rank(A, B_hat):
         return []
+    # the PBH test on the balanced pair (D⁻¹ A D, D⁻¹ B, diagonal D: same eigenvalues and ranks): on a stiff
+    # lab rig ‖A‖ is ~1e9 1/s before and ~4e6 after, and σ_min of a detectable mode 0.02 before, 1.0 after
+    from scipy.linalg import matrix_balance
+
+    A, (dscale, _) = matrix_balance(A, permute=False, separate=True)
+    B_hat = B_hat / dscale[:, None]
+    B_hat = B_hat / np.where(np.linalg.norm(B_hat, axis=0) > 0, np.linalg.norm(B_hat, axis=0), 1.0)
     scale = 1.0 + _two_norm(A)
     bad = []
-    for lam in np.linalg.eigvals(A):
-        if only_unstable and lam.real < -PBH_TOL * scale:
+    # a mode counts as stable when its real part is below the eigenvalue's rounding floor (64 eps ‖A‖) and
+    # PBH_TOL of its own size: ‖A‖ alone (PBH_TOL ‖A‖) would call every mode of a stiff lab rig
+    # (‖A‖ ~ 1e13 1/s²-scaled entries) marginal, and test stable modes it need not see
+    stable_below = 64.0 * np.finfo(float).eps * scale
+    for lam in (np.linalg.eigvals(A) if eigenvalues is None else eigenvalues):
+        if only_unstable and lam.real < -(stable_below + PBH_TOL * (1.0 + abs(lam))):
             continue
         pbh = np.column_stack([lam * np.eye(k) - A, B_hat])
         if np.linalg.svd(pbh, compute_uv=False)[-1] <= PBH_TOL * scale:
@@ -296,7 +311,7 @@ def check_stabilisable(plant: Plant, internal_model: InternalModel) -> None:
     an unstable plant mode that ``B`` does not reach.
     """
     A_bar, B_bar, _ = augmented_plant(plant, internal_model)
-    bad = unreachable_modes(A_bar, B_bar, only_unstable=True)
+    bad = unreachable_modes(A_bar, B_bar, only_unstable=True, eigenvalues=_augmented_eigenvalues(plant, internal_model))
     if bad:
         modes = [f"{z.real:.6g}{z.imag:+.6g}j" for z in bad]
         raise fail(
@@ -304,6 +319,27 @@ def check_stabilisable(plant: Plant, internal_model: InternalModel) -> None:
             "augmented pair (A_bar, B_bar) is not stabilisable; marginal/unstable modes the top torque cannot move",
             modes,
         )
+
+
+def _augmented_modes(plant: Plant, internal_model: InternalModel):
+    """Modal decomposition of the augmented plant (7) from the plant's (cached, shared with the Kalman
+    design), or None below :data:`~stickslip.control.riccati.SIGN_MIN_STATES` states or without one."""
+    from stickslip.control import modal_riccati
+    from stickslip.control.riccati import SIGN_MIN_STATES, RiccatiFailure
+
+    if plant.m + internal_model.q < SIGN_MIN_STATES:
+        return None
+    try:
+        return modal_riccati.block_lower_modes(modal_riccati.modes_of(plant.A),
+                                               -np.outer(internal_model.B_c, plant.C), internal_model.A_c)
+    except (RiccatiFailure, np.linalg.LinAlgError):
+        return None
+
+
+def _augmented_eigenvalues(plant: Plant, internal_model: InternalModel) -> np.ndarray | None:
+    """Eigenvalues of Ā from its modal decomposition (long strings), else None (computed by the caller)."""
+    modes = _augmented_modes(plant, internal_model)
+    return None if modes is None else modes.lam
 
 
 def closed_loop_matrix(plant: Plant, internal_model: InternalModel, gains: TrackingGains) -> np.ndarray:
@@ -382,7 +418,7 @@ def design_lqr(plant: Plant, internal_model: InternalModel, Q, R) -> TrackingGai
     r = float(Rm.ravel()[0])
     check_stabilisable(plant, internal_model)
     A_bar, B_bar, _ = augmented_plant(plant, internal_model)
-    K_bar, X = _lqr_gain(A_bar, B_bar, Qm, r)
+    K_bar, X = _lqr_gain(A_bar, B_bar, Qm, r, _augmented_modes(plant, internal_model))
     if not _stable(A_bar - np.outer(B_bar, K_bar), X, Qm + r * np.outer(K_bar, K_bar)):
         raise fail(
             "lqr.Q",
@@ -393,11 +429,27 @@ def design_lqr(plant: Plant, internal_model: InternalModel, Q, R) -> TrackingGai
     return TrackingGains(K_S=K_bar[:m], K_R=-K_bar[m:], method="lqr", Q=Qm, R=r)
 
 
-def _lqr_gain(A_bar: np.ndarray, B_bar: np.ndarray, Qm: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray | None]:
-    """``K̄ = R⁻¹ B̄ᵀ X`` and ``X`` (None on the dense route): sign function for long strings, else :func:`control.lqr`."""
-    from stickslip.control.riccati import SIGN_MIN_STATES, RiccatiFailure, solve_care_threads
+def _lqr_gain(A_bar: np.ndarray, B_bar: np.ndarray, Qm: np.ndarray, r: float,
+              modes=None) -> tuple[np.ndarray, np.ndarray | bool | None]:
+    """``K̄ = R⁻¹ B̄ᵀ X`` and what proves the loop stable: ``X`` (sign route), True (modal route, ``X̃ > 0``)
+    or None (dense route, or not proven).
+
+    Long strings: the modal Kleinman route (:func:`stickslip.control.modal_riccati.care_gain`, from the
+    decomposition ``modes``), then the matrix sign function; otherwise, or if both fail,
+    :func:`control.lqr`.
+    """
+    from stickslip.control.riccati import SIGN_MIN_STATES, RiccatiFailure, blas_threads, solve_care_threads
 
     if A_bar.shape[0] >= SIGN_MIN_STATES:
+        if modes is not None:
+            from stickslip.control.modal_riccati import care_gain
+
+            try:
+                with blas_threads():
+                    sol = care_gain(A_bar, B_bar, Qm, r, modes)
+                return sol.K, (True if sol.proven_stable else None)
+            except (RiccatiFailure, np.linalg.LinAlgError):
+                pass  # the sign route below
         try:
             X = solve_care_threads(A_bar, B_bar[:, None], Qm, np.array([[r]]))
             return (B_bar @ X) / r, X
@@ -412,7 +464,7 @@ def _lqr_gain(A_bar: np.ndarray, B_bar: np.ndarray, Qm: np.ndarray, r: float) ->
     return np.asarray(K, dtype=float).ravel(), None
 
 
-def _stable(A_cl: np.ndarray, X: np.ndarray | None = None, Q_cl: np.ndarray | None = None) -> bool:
+def _stable(A_cl: np.ndarray, X: np.ndarray | bool | None = None, Q_cl: np.ndarray | None = None) -> bool:
     """Whether every eigenvalue of ``A_cl`` has a negative real part.
 
     With the Riccati solution ``X`` the closed loop satisfies the Lyapunov
@@ -423,7 +475,8 @@ def _stable(A_cl: np.ndarray, X: np.ndarray | None = None, Q_cl: np.ndarray | No
     """
     if X is not None and Q_cl is not None:
         try:
-            np.linalg.cholesky(X)
+            if X is not True:  # True: the modal route showed X > 0 (Cholesky of Vᴴ X V)
+                np.linalg.cholesky(X)
             np.linalg.cholesky(0.5 * (Q_cl + Q_cl.T))
             return True
         except np.linalg.LinAlgError:

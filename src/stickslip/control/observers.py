@@ -110,11 +110,26 @@ def _pole_list(poles, count: int, field: str) -> np.ndarray:
 
 
 def _check_observable(A: np.ndarray, C: np.ndarray, field: str, only_unstable: bool = False) -> None:
-    bad = unreachable_modes(A.T, C[:, None], only_unstable=only_unstable)
+    bad = unreachable_modes(A.T, C[:, None], only_unstable=only_unstable, eigenvalues=_known_eigenvalues(A))
     if bad:
         modes = [f"{z.real:.6g}{z.imag:+.6g}j" for z in bad]
         what = "detectable" if only_unstable else "observable"
         raise fail(field, f"pair (A, C) is not {what} from the top-drive speed; modes it cannot see", modes)
+
+
+def _known_eigenvalues(A: np.ndarray) -> np.ndarray | None:
+    """Eigenvalues of a long string's ``A`` from its modal decomposition (cached: the Kalman design and
+    the LQR design reuse it), else None."""
+    from stickslip.control import modal_riccati
+    from stickslip.control.lqr import KRYLOV_MAX_STATES
+    from stickslip.control.riccati import SIGN_MIN_STATES, RiccatiFailure
+
+    if A.shape[0] < max(SIGN_MIN_STATES, KRYLOV_MAX_STATES):
+        return None
+    try:
+        return modal_riccati.modes_of(A).lam
+    except (RiccatiFailure, np.linalg.LinAlgError):
+        return None
 
 
 def _place_gain(A: np.ndarray, C: np.ndarray, poles: np.ndarray, field: str) -> np.ndarray:
@@ -152,12 +167,20 @@ def _measurement_noise(value) -> float:
 def _lqe_gain(A, G, C, W, V) -> np.ndarray:
     """Kalman gain ``L = P Cᵀ V⁻¹`` of the filter CARE (the dual of the LQR one).
 
-    Long strings: :func:`stickslip.control.riccati.solve_care` on ``(Aᵀ, Cᵀ, G W Gᵀ, V)``;
-    otherwise (or if it fails) :func:`control.lqe`.
+    Long strings: the modal Kleinman route (:func:`stickslip.control.modal_riccati.care_gain` on
+    ``(Aᵀ, Cᵀ, G W Gᵀ, V)`` with the decomposition of ``A``, shared with the LQR design), then
+    :func:`stickslip.control.riccati.solve_care`; otherwise (or if both fail) :func:`control.lqe`.
     """
-    from stickslip.control.riccati import SIGN_MIN_STATES, RiccatiFailure, solve_care_threads
+    from stickslip.control import modal_riccati
+    from stickslip.control.riccati import SIGN_MIN_STATES, RiccatiFailure, blas_threads, solve_care_threads
 
     if A.shape[0] >= SIGN_MIN_STATES:
+        try:
+            with blas_threads():
+                modes = modal_riccati.modes_of(A).transposed()
+                return modal_riccati.care_gain(A.T, C, (G, W), V, modes).K
+        except (RiccatiFailure, np.linalg.LinAlgError):
+            pass  # the sign route below
         try:
             P = solve_care_threads(A.T, C[:, None], G @ W @ G.T, np.array([[V]]))
             return (P @ C) / V

@@ -1,5 +1,9 @@
 """Continuous algebraic Riccati equations of long strings by the matrix sign function.
 
+Since the modal Kleinman route (:mod:`stickslip.control.modal_riccati`) this is the
+second route for long strings: taken when the modal one fails (a defective matrix,
+a residual above :data:`RESIDUAL_MAX`).
+
 The LQR gain (11) and the Kalman–Bucy gain of a refined string need the
 stabilising solution ``X = Xᵀ ≥ 0`` of
 
@@ -302,9 +306,14 @@ def design_threads() -> int:
     return max(1, min(cores, int(cores - load + 0.5)))
 
 
-def solve_care_threads(A, B, Q, R, threads: int | None = None) -> np.ndarray:
-    """:func:`solve_care` with the BLAS threads limited to ``threads`` (default :func:`design_threads`)."""
+def blas_threads(threads: int | None = None):
+    """Context that limits the BLAS threads to ``threads`` (default :func:`design_threads`)."""
     from threadpoolctl import threadpool_limits
 
-    with threadpool_limits(limits=threads or design_threads(), user_api="blas"):
+    return threadpool_limits(limits=threads or design_threads(), user_api="blas")
+
+
+def solve_care_threads(A, B, Q, R, threads: int | None = None) -> np.ndarray:
+    """:func:`solve_care` with the BLAS threads limited to ``threads`` (default :func:`design_threads`)."""
+    with blas_threads(threads):
         return solve_care(A, B, Q, R)
