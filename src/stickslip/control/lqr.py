@@ -18,6 +18,7 @@ conditioned to decide (long refined strings), with the PBH eigenvector test.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -110,7 +111,9 @@ def unreachable_modes(A: np.ndarray, B: np.ndarray, only_unstable: bool = False,
     # lab rig ‖A‖ is ~1e9 1/s before and ~4e6 after, and σ_min of a detectable mode 0.02 before, 1.0 after
     from scipy.linalg import matrix_balance
 
-    A, (dscale, _) = matrix_balance(A, permute=False, separate=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # scipy casts the unused permutation's NaNs
+        A, (dscale, _) = matrix_balance(A, permute=False, separate=True)
     B_hat = B_hat / dscale[:, None]
     B_hat = B_hat / np.where(np.linalg.norm(B_hat, axis=0) > 0, np.linalg.norm(B_hat, axis=0), 1.0)
     scale = 1.0 + _two_norm(A)
