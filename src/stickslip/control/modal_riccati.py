@@ -222,10 +222,17 @@ def stabilising_start(modes: Modes, b: np.ndarray, r: float) -> tuple[Modes, np.
         return modes, np.zeros(k)
     bt = Vinv @ b
     bZ = bt[Z][:, None]
+    if not np.all(np.isfinite(bt)):
+        raise RiccatiFailure("non-finite modal input (a defective matrix)")
     if np.min(np.abs(bZ)) <= 1e-12 * np.max(np.abs(bt)):
         raise RiccatiFailure("a marginal mode is not reachable")
     LZ = np.diag(lam[Z])
-    XZ = solve_continuous_are(LZ, bZ, np.eye(Z.size), np.array([[r]]))
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            XZ = solve_continuous_are(LZ, bZ, np.eye(Z.size), np.array([[r]]))
+    except (np.linalg.LinAlgError, ValueError):
+        raise RiccatiFailure("no stabilising start for the marginal modes") from None
     kZ = (bZ.conj().T @ XZ / r).ravel()
     mu, Y = np.linalg.eig(LZ - bZ @ kZ[None, :])
     if np.max(mu.real) >= 0:
