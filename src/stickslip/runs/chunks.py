@@ -46,9 +46,24 @@ TIMESERIES = ("t_s", "omega_top_rad_s", "omega_bit_rad_s")
 DIVERGED = 1e6
 
 
-def result_metrics(result) -> dict[str, float]:
-    """The batch metrics of one result (SSI, stick fraction and the top-torque swing — max − min [N·m] —
-    over the second half)."""
+def result_metrics(result, engine: str | None = None) -> dict[str, float]:
+    """The batch metrics of one result: the :func:`metric_columns` of its engine.
+
+    Parameters
+    ----------
+    result : Result
+        One run.
+    engine : str, optional
+        The engine whose row this is (default ``result.meta["engine"]``): on ``"contact"`` the row also keeps
+        the top-torque swing (max − min [N·m] over the second half, :data:`CONTACT_METRICS`), computed only
+        there.
+
+    Returns
+    -------
+    dict
+        :data:`METRICS` (SSI and stick fraction over the second half), plus :data:`CONTACT_METRICS` on
+        ``"contact"``.
+    """
     from stickslip.analysis.metrics import stick_slip_metrics
     from stickslip.analysis.tracking import settling_time, step_times
 
@@ -57,15 +72,18 @@ def result_metrics(result) -> dict[str, float]:
     if "omega_ref_rad_s" in result.columns:
         steps = step_times(result)
         settle = settling_time(result, 0.02, (0.0, steps[0] if steps else result.duration + 1.0))
-    return {
+    torque = result.columns["torque_top_Nm"]
+    row = {
         "peak_bit_rad_s": float(m["peak_bit_rad_s"]),
         "ssi": float(m["ssi"]),
         "stick_fraction": float(m["stick_fraction"]),
         "n_stick_events": int(m["n_stick_events"]),
         "settling_time_s": float(settle),
-        "peak_torque_top_Nm": float(np.max(np.abs(result.columns["torque_top_Nm"]))),
-        "torque_top_swing_Nm": float(np.ptp(result.columns["torque_top_Nm"][result.t >= 0.5 * result.duration])),
+        "peak_torque_top_Nm": float(np.max(np.abs(torque))),
     }
+    if (result.meta.get("engine") if engine is None else engine) == "contact":
+        row["torque_top_swing_Nm"] = float(np.ptp(torque[result.t >= 0.5 * result.duration]))
+    return row
 
 
 def _failed(params: dict, code: int, text: str) -> dict:
@@ -75,8 +93,8 @@ def _failed(params: dict, code: int, text: str) -> dict:
 def _run_one(scenario, params: dict, run_index: int, engine: str, timeseries: bool) -> dict:
     """One run on its engine; any exception becomes the row's status."""
     try:
-        res = engines.run(engines.setup_for(scenario, params, run_index, engine), engine)
-        metrics = result_metrics(res)
+        res = engines.run_metrics(engines.setup_for(scenario, params, run_index, engine), engine)
+        metrics = result_metrics(res, engine)
     except Exception as err:  # the failure policy: the row reports it, the batch goes on
         code, text = exception_outcome(err)
         row = _failed(params, code, text)

@@ -34,8 +34,8 @@ from stickslip.errors import fail
 from stickslip.results import Result
 from stickslip.runs.overrides import RunSetup
 
-__all__ = ["ENGINES", "FAST_METHODS", "batch_engine", "check_engine", "check_supported", "compiled", "fast_method",
-           "run", "setup_for"]
+__all__ = ["ENGINES", "FAST_METHODS", "METRIC_RUNS", "batch_engine", "check_engine", "check_supported", "compiled",
+           "fast_method", "run", "run_metrics", "setup_for"]
 
 #: The two compiled methods behind ``engine="fast"``.
 FAST_METHODS = ("modal", "rk")
@@ -118,11 +118,26 @@ def simulate_contact_engine(setup: RunSetup) -> Result:
     return simulate_setup(setup)
 
 
+def simulate_contact_metrics(setup: RunSetup) -> Result:
+    """A batch row's run on the contact engine (:func:`stickslip.well.engine.simulate_metrics`: the top and bit
+    speeds on the output grid, not every node)."""
+    from stickslip.well.engine import simulate_metrics
+
+    return simulate_metrics(setup)
+
+
 #: Engine name → ``simulate(setup) -> Result``.
 ENGINES: dict[str, Callable[[RunSetup], Result]] = {
     "reference": simulate_reference,
     "fast": simulate_compiled,
     "contact": simulate_contact_engine,
+}
+
+#: Engine name → a run whose result holds at least what a batch row reads
+#: (:func:`stickslip.runs.chunks.result_metrics` and the ``timeseries`` columns); engines not listed run
+#: their :data:`ENGINES` function.
+METRIC_RUNS: dict[str, Callable[[RunSetup], Result]] = {
+    "contact": simulate_contact_metrics,
 }
 
 
@@ -181,3 +196,8 @@ def setup_for(scenario, params: dict[str, float], run_index: int = 0, engine: st
 def run(setup: RunSetup, engine: str = "reference") -> Result:
     """Simulate one :class:`RunSetup` on the named engine."""
     return ENGINES[check_engine(engine)](setup)
+
+
+def run_metrics(setup: RunSetup, engine: str = "reference") -> Result:
+    """One batch row's run of a :class:`RunSetup` on the named engine (:data:`METRIC_RUNS`, else :func:`run`)."""
+    return METRIC_RUNS.get(check_engine(engine), ENGINES[engine])(setup)

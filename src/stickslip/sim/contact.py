@@ -66,6 +66,8 @@ from stickslip.sim.actuator_kernel import delayed_measurement, limited_command
 
 #: Event kinds in :attr:`ContactResult.events`.
 EVENT_KINDS = ("slip", "stick", "reverse")
+#: What :func:`simulate_contact` records on the output grid: every node, or the top and bit nodes.
+RECORDS = ("all", "ends")
 _MAX_PDAS = 200
 
 
@@ -147,9 +149,9 @@ class ContactResult:
     t : ndarray, shape (p,)
         Output times [s].
     omega : ndarray, shape (p, n)
-        Node speeds [rad/s].
-    phi : ndarray, shape (p, n)
-        Node angles [rad] (``phi0`` at the start).
+        Node speeds [rad/s] (``record="ends"``: shape (p, 2), the top node and the bit node).
+    phi : ndarray, shape (p, n) or None
+        Node angles [rad] (``phi0`` at the start; None with ``record="ends"``).
     torque_top : ndarray, shape (p,)
         Top-drive torque [N·m] applied over the step that starts at each time.
     events : list of (float, int, str)
@@ -336,6 +338,19 @@ def _drive(step, h, r, v, phi, z, ctrl, act, k_noise, u_out):  # pragma: no cove
     return k_noise
 
 
+@njit(cache=True, inline="always")
+def _record(out_i, rec, v, phi, z, out_v, out_phi, out_z):  # pragma: no cover - compiled
+    """Write grid point ``out_i``: the speeds of the nodes ``rec``, the angles of every node when ``out_phi`` has
+    a column per node (none when it has zero columns) and the top-drive states."""
+    for m in range(rec.size):
+        out_v[out_i, m] = v[rec[m]]
+    if out_phi.shape[1] == v.size:
+        for i in range(v.size):
+            out_phi[out_i, i] = phi[i]
+    for j in range(z.size):
+        out_z[out_i, j] = z[j]
+
+
 @njit(cache=True)
 def _run(chain, ctrl_i, ctrl_f, P, sched, fsched, act, params, counts, state0, out, events):  # pragma: no cover
     """Time-step the chain; returns (events written, total iterations, max iterations, status).
@@ -346,7 +361,8 @@ def _run(chain, ctrl_i, ctrl_f, P, sched, fsched, act, params, counts, state0, o
     and ``P = (I - h F)^-1``; ``sched = (times, values)`` of the drive; ``fsched = (times, S rows, K rows)``
     of the friction (WOB schedule); ``act = (act_i, act_f, noise)`` the realistic top drive
     (:func:`_actuator`); ``params = [h, cr]``; ``counts = [steps, every]``; ``state0 = (v, phi, z)``
-    (updated in place; ``z`` all top-drive states); ``out = (speeds, torques, angles, top states)``;
+    (updated in place; ``z`` all top-drive states); ``out = (recorded nodes, speeds of those nodes, torques,
+    angles, top states)`` (the angles of every node, or none: zero columns; see :func:`_record`);
     ``events = (t, node, kind)`` buffers.
     """
     J, k, c, d, S, K, decay, thr, power = chain
@@ -358,11 +374,10 @@ def _run(chain, ctrl_i, ctrl_f, P, sched, fsched, act, params, counts, state0, o
     h, cr = params[0], params[1]
     steps, every = counts[0], counts[1]
     v, phi, z = state0
-    out_v, out_u, out_phi, out_z = out
+    rec, out_v, out_u, out_phi, out_z = out
     ev_t, ev_node, ev_kind = events
     n = J.size
     nz = g_u.size
-    nzall = z.size
     a_diag = J + h * d
     a_off = np.zeros(max(n - 1, 1))
     for i in range(n - 1):
@@ -412,11 +427,7 @@ def _run(chain, ctrl_i, ctrl_f, P, sched, fsched, act, params, counts, state0, o
         for m in range(gx_idx.size):
             xs[m] = _seen_value(gx_idx[m], n, v, phi, drive[2])
         if step % every == 0:
-            for i in range(n):
-                out_v[out_i, i] = v[i]
-                out_phi[out_i, i] = phi[i]
-            for j in range(nzall):
-                out_z[out_i, j] = z[j]
+            _record(out_i, rec, v, phi, z, out_v, out_phi, out_z)
             if act_i[4] != 0:
                 out_z[out_i, nz + 2] = drive[3]  # the motor torque at t, not at t + h
             out_u[out_i] = u
@@ -479,11 +490,7 @@ def _run(chain, ctrl_i, ctrl_f, P, sched, fsched, act, params, counts, state0, o
                     zz += P[j, m] * zrhs[m]
                 z[j] = zz
     if out_i < out_u.size:
-        for i in range(n):
-            out_v[out_i, i] = v[i]
-            out_phi[out_i, i] = phi[i]
-        for j in range(nzall):
-            out_z[out_i, j] = z[j]
+        _record(out_i, rec, v, phi, z, out_v, out_phi, out_z)
         out_u[out_i] = out_u[out_i - 1] if out_i > 0 else 0.0
     return n_ev, total, worst, status
 
@@ -579,7 +586,7 @@ class FrictionSchedule:
 def simulate_contact(cs: ContactString, form, duration: float, dt: float = 1e-3, dt_out: float | None = None,
                      omega0: float | np.ndarray = 0.0, z0: np.ndarray | None = None,
                      max_events: int = 100_000, friction: FrictionSchedule | None = None,
-                     phi0: np.ndarray | None = None) -> ContactResult:
+                     phi0: np.ndarray | None = None, record: str = "all") -> ContactResult:
     """Simulate the chain with friction at every node by implicit time stepping.
 
     Parameters
@@ -607,12 +614,19 @@ def simulate_contact(cs: ContactString, form, duration: float, dt: float = 1e-3,
         its first row is used from t = 0).  A switching time between steps acts from the next step.
     phi0 : ndarray, optional
         Initial node angles [rad] (default 0: springs relaxed); only their differences, the twists, act.
+    record : {"all", "ends"}
+        What the output grid holds: ``"all"``, the speed and angle of every node; ``"ends"``, the speeds of
+        the top node and the bit node only (``omega`` of shape ``(p, 2)``, ``phi`` None) — what the batch
+        metrics read, without the ``2 p n`` node values.  The run itself (steps, events, torque, top-drive
+        states) is the same arithmetic either way.
 
     Returns
     -------
     ContactResult
     """
     n = cs.n
+    if record not in RECORDS:
+        raise StickslipInputError(f"record: must be one of {', '.join(RECORDS)}, got {record!r}")
     ctrl = _controller(form, 2 * n - 1)
     nz = ctrl["cz"].size
     h = float(dt)
@@ -640,7 +654,8 @@ def simulate_contact(cs: ContactString, form, duration: float, dt: float = 1e-3,
         if f_S.shape != (f_t.size, n) or f_K.shape != f_S.shape or f_t[0] != 0.0:
             raise StickslipInputError(f"friction: needs rows of {n} node values per switching time from t = 0")
     points = steps // every + 1
-    out_v = np.zeros((points, n))
+    rec = np.arange(n, dtype=np.int64) if record == "all" else np.array([0, n - 1], dtype=np.int64)
+    out_v = np.zeros((points, rec.size))
     out_u = np.zeros(points)
     ev_t = np.zeros(max_events)
     ev_node = np.zeros(max_events, dtype=np.int64)
@@ -648,7 +663,7 @@ def simulate_contact(cs: ContactString, form, duration: float, dt: float = 1e-3,
     cx_idx = np.flatnonzero(ctrl["cx"])
     gx_row, gx_idx = np.nonzero(ctrl["G_x"])
     sx_idx = np.flatnonzero(ctrl["sx"])
-    out_phi = np.zeros((points, n))
+    out_phi = np.zeros((points, n if record == "all" else 0))
     out_z = np.zeros((points, n_top))
     n_ev, total, worst, status = _run(
         (cs.J, cs.k, cs.c, cs.d, f_S[0].copy(), f_K[0].copy(), cs.decay, cs.threshold, cs.power),
@@ -656,14 +671,16 @@ def simulate_contact(cs: ContactString, form, duration: float, dt: float = 1e-3,
         (ctrl["cx"][cx_idx], ctrl["cz"], ctrl["g_u"], ctrl["g_r"], ctrl["G_x"][gx_row, gx_idx], ctrl["sx"][sx_idx],
          ctrl["sz"], ctrl["sat"]), P,
         (np.asarray(sched.times, dtype=float), np.asarray(sched.values, dtype=float)), (f_t, f_S, f_K), act,
-        np.array([h, ctrl["cr"]]), np.array([steps, every], dtype=np.int64), (v, phi, z), (out_v, out_u, out_phi, out_z),
+        np.array([h, ctrl["cr"]]), np.array([steps, every], dtype=np.int64), (v, phi, z),
+        (rec, out_v, out_u, out_phi, out_z),
         (ev_t, ev_node, ev_kind))
     events = [(float(ev_t[i]), int(ev_node[i]), EVENT_KINDS[int(ev_kind[i])]) for i in range(n_ev)]
     return ContactResult(
-        t=np.arange(points) * every * h, omega=out_v, torque_top=out_u, events=events, phi=out_phi, z=out_z,
+        t=np.arange(points) * every * h, omega=out_v, torque_top=out_u, events=events,
+        phi=out_phi if record == "all" else None, z=out_z,
         iterations={"mean": total / steps, "max": int(worst), "converged": status == 0},
     )
 
 
-__all__ = ["ContactResult", "ContactString", "EVENT_KINDS", "FrictionSchedule", "simulate_contact", "steps_per_sample",
-           "torque_form"]
+__all__ = ["ContactResult", "ContactString", "EVENT_KINDS", "FrictionSchedule", "RECORDS", "simulate_contact",
+           "steps_per_sample", "torque_form"]

@@ -31,8 +31,8 @@ from stickslip.results import BASE_COLUMNS, Event, Phase, Result
 from stickslip.runs.overrides import RunSetup
 
 __all__ = ["ContactRun", "ContactSetup", "MAX_NODE_VALUES", "MAX_STEP", "MIN_STEPS_PER_PERIOD", "STEPS_PER_PERIOD",
-           "check_contact", "contact_setup", "default_step", "friction_schedule", "simulate_setup", "time_step",
-           "wellbore_contact"]
+           "check_contact", "contact_setup", "default_step", "friction_schedule", "simulate_metrics", "simulate_setup",
+           "time_step", "wellbore_contact"]
 
 #: Longest time step of the contact engine [s] (first order; 1 ms is within 3 % of 0.2 ms on Well A).
 MAX_STEP = 1e-3
@@ -376,10 +376,34 @@ def check_contact(setup) -> object:
     time_step(setup.dt_out, setup.time_step, float(form.sample_time) if form.wrapped else 0.0)
     n = setup.contact.n
     points = int(round(setup.duration / setup.dt_out)) + 1
+    # also for a batch row (simulate_metrics records two nodes): a row is refused where its single run is
     if points * n > MAX_NODE_VALUES:
         raise fail("simulation.dt_out", f"the contact engine records all {n} nodes: {points} grid points x {n} "
                    f"nodes exceed {MAX_NODE_VALUES:.0e} values; use a coarser dt_out", f"{setup.dt_out:g} s")
     return form
+
+
+def _kernel_run(setup: ContactSetup, record: str, form=None):
+    """:func:`stickslip.sim.contact.simulate_contact` on ``setup`` recording ``record`` (``"all"`` or ``"ends"``),
+    with the top drive's loop ``form`` from :func:`check_contact` (made here when not given); returns the
+    kernel's result, the bit's events and the run's ``meta``."""
+    from stickslip.sim.contact import simulate_contact
+
+    form = check_contact(setup) if form is None else form
+    top = setup.top
+    h = time_step(setup.dt_out, setup.time_step, float(form.sample_time) if form.wrapped else 0.0)
+    n = setup.contact.n
+    x0 = np.asarray(setup.x0, dtype=float)
+    z0 = np.asarray(top.initial_state(), dtype=float) if (form.n_inner or form.wrapped) else None
+    phi0 = np.concatenate([[0.0], -np.cumsum(x0[n:])])  # twists θ_i − θ_{i+1} of the plant state
+    res = simulate_contact(setup.contact, form, setup.duration, dt=h, dt_out=setup.dt_out, omega0=x0[:n], z0=z0,
+                           friction=setup.friction, phi0=phi0, record=record)
+    events = [Event(tt, kind) for tt, node, kind in res.events if node == n - 1]
+    meta = {"engine": "contact", "method": "implicit time stepping, set-valued friction at every node",
+            "dt_s": h, "dt_out_s": float(setup.dt_out), "duration_s": float(res.t[-1]), "nodes": n,
+            "on_bottom": bool(setup.on_bottom), "solves_per_step": float(res.iterations["mean"]),
+            "node_events": len(res.events)}
+    return res, events, meta
 
 
 def simulate_setup(setup: ContactSetup) -> Result:
@@ -395,17 +419,8 @@ def simulate_setup(setup: ContactSetup) -> Result:
         columns), the bit's events and phases, the bit-speed peaks; ``meta`` holds the step, the node
         count and the active-set solves per step (a :class:`ContactRun`, with the speed of every node).
     """
-    from stickslip.sim.contact import simulate_contact
-
-    form = check_contact(setup)
-    top = setup.top
-    h = time_step(setup.dt_out, setup.time_step, float(form.sample_time) if form.wrapped else 0.0)
+    res, events, meta = _kernel_run(setup, "all")
     n = setup.contact.n
-    x0 = np.asarray(setup.x0, dtype=float)
-    z0 = np.asarray(top.initial_state(), dtype=float) if (form.n_inner or form.wrapped) else None
-    phi0 = np.concatenate([[0.0], -np.cumsum(x0[n:])])  # twists θ_i − θ_{i+1} of the plant state
-    res = simulate_contact(setup.contact, form, setup.duration, dt=h, dt_out=setup.dt_out, omega0=x0[:n], z0=z0,
-                           friction=setup.friction, phi0=phi0)
     t, w, phi = res.t, res.omega, res.phi
     wob_t = setup.wob.at(t).astype(float)
     x = np.empty((t.size, 2 * n - 1))  # the plant state [ω, twists], filled in place (no temporaries)
@@ -413,12 +428,52 @@ def simulate_setup(setup: ContactSetup) -> Result:
     np.subtract(phi[:, :-1], phi[:, 1:], out=x[:, n:])
     columns = dict(zip(BASE_COLUMNS, (t, w[:, 0].copy(), w[:, -1].copy(), res.torque_top,
                                       _bit_torque(setup, w, phi, wob_t), wob_t)))
-    columns.update(top.columns(t, res.z, x))
-    events = [Event(tt, kind) for tt, node, kind in res.events if node == n - 1]
-    meta = {"engine": "contact", "method": "implicit time stepping, set-valued friction at every node",
-            "dt_s": h, "dt_out_s": float(setup.dt_out), "duration_s": float(t[-1]), "nodes": n,
-            "on_bottom": bool(setup.on_bottom), "solves_per_step": float(res.iterations["mean"]),
-            "node_events": len(res.events)}
+    columns.update(setup.top.columns(t, res.z, x))
     return ContactRun(t=t, columns=columns, states=x, controller_states=res.z, events=events,
                       phases=_phases(events, w[:, -1], t), peaks=_peaks(t, w[:, -1]), meta=meta,
                       node_md=np.asarray(setup.md, dtype=float), node_omega=w)
+
+
+def _reference_columns(top, form) -> list[str] | None:
+    """Names of the top drive's extra columns that are its reference schedule (``linear_columns`` kind
+    ``"reference"``; none for an open-loop torque schedule), or None when they are not known without the
+    full state (a top drive without ``linear_columns``)."""
+    if form.kind == "torque":
+        return []
+    spec = getattr(top, "linear_columns", None)
+    if spec is None:
+        return None
+    return [name for name, kind in spec().items() if isinstance(kind, str) and kind == "reference"]
+
+
+def simulate_metrics(setup: ContactSetup) -> Result:
+    """One run of the contact engine for a batch row: the output grid holds only what the row reads.
+
+    The kernel records the speeds of the top and bit nodes instead of the speed and angle of every node
+    (:func:`stickslip.sim.contact.simulate_contact`, ``record="ends"``); the steps, events, top torque and
+    top-drive states are the same arithmetic as :func:`simulate_setup`, and the bit's events, phases and
+    peaks are built by the same functions, so :func:`stickslip.runs.chunks.result_metrics` gives the same
+    floats on either result.  A top drive whose reference column is not known without the plant state (no
+    ``linear_columns``, e.g. a realistic top drive) runs :func:`simulate_setup` instead.
+
+    Returns
+    -------
+    Result
+        Columns ``t_s``, ``omega_top_rad_s``, ``omega_bit_rad_s``, ``torque_top_Nm``, ``wob_N`` and the
+        reference ``omega_ref_rad_s`` of a controller (no bit torque, no plant states); events, phases,
+        peaks and ``meta`` as :func:`simulate_setup` (``meta["record"] = "ends"``).
+    """
+    form = check_contact(setup)
+    refs = _reference_columns(setup.top, form)
+    if refs is None:
+        return simulate_setup(setup)
+    res, events, meta = _kernel_run(setup, "ends", form)
+    t, w = res.t, res.omega
+    wb = w[:, 1].copy()
+    columns = {"t_s": t, "omega_top_rad_s": w[:, 0].copy(), "omega_bit_rad_s": wb, "torque_top_Nm": res.torque_top,
+               "wob_N": setup.wob.at(t).astype(float)}
+    if refs:
+        r = form.schedule.at(t).astype(float)
+        columns.update({name: r for name in refs})
+    return Result(t=t, columns=columns, states=None, controller_states=res.z, events=events,
+                  phases=_phases(events, wb, t), peaks=_peaks(t, wb), meta={**meta, "record": "ends"})
