@@ -260,7 +260,7 @@ CASES = [
      ["simulation.dt_out: must not be longer than 'duration' (100 s)", "200 s"]),
     ("too-many-output-points", set_in("simulation.dt_out", 1e-9), ["simulation.dt_out:", "output points", "1e-09"]),
     ("contact-engine-without-a-well", set_in("simulation.engine", "contact"),
-     ["simulation.engine: 'contact'", "needs a [well] table"]),
+     ["simulation.engine: 'contact' needs a scenario with a [well] table", "(got scenario 'paper-open-loop')"]),
     ("unknown-engine", set_in("simulation.engine", "implicit"), ["simulation.engine:", "'contact'", "implicit"]),
 ]
 

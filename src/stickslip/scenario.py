@@ -27,7 +27,7 @@ from stickslip.model.statespace import Plant, plant
 from stickslip.schedule import Schedule
 from stickslip.tomlfile import read_toml
 from stickslip.units import SI_UNITS
-from stickslip.well.spec import WellSpec
+from stickslip.well.spec import WellSpec, contact_needs_well
 from stickslip.validation import (  # noqa: F401  (re-exported: older imports from stickslip.scenario)
     _TAGS,
     Count,
@@ -321,9 +321,7 @@ class ScenarioSpec(_Strict):
         if (self.top_drive is None) == (self.controller is None):
             got = "neither" if self.top_drive is None else "both"
             raise ValueError(f"give exactly one of [top_drive] (open-loop torque) or [controller], got {got}")
-        if self.simulation.engine == "contact" and self.well is None:
-            raise ValueError("simulation.engine: 'contact' (friction against the wellbore) needs a [well] table, "
-                             "got none")
+        contact_needs_well("simulation.engine", self.simulation.engine, self.well, self.name)
         return self
 
 
@@ -384,8 +382,7 @@ def _checked_settings(current: Mapping, spec: "ScenarioSpec", changes: dict[str,
         raise fail("dt_out", f"duration/dt_out asks for more than {MAX_OUTPUT_POINTS} output points", dt_out)
     if "engine" in merged and merged["engine"] not in ("reference", "fast", "contact"):
         raise fail("engine", "must be 'reference', 'fast' or 'contact'", merged["engine"])
-    if merged.get("engine") == "contact" and spec.well is None:
-        raise fail("engine", "'contact' needs a [well] table", merged["engine"])
+    contact_needs_well("engine", merged.get("engine"), spec.well, spec.name)
     return merged
 
 

@@ -52,6 +52,7 @@ from stickslip.runs.executors import chunks_of, execute
 from stickslip.runs.engines import batch_engine, check_supported, setup_for
 from stickslip.runs.overrides import PARAMETERS, check_overrides
 from stickslip.units import to_si
+from stickslip.well.spec import contact_needs_well
 
 #: Unit kind of each batch parameter (for quantity strings in study files).
 PARAMETER_KINDS = {
@@ -86,9 +87,7 @@ def engine_key(data: dict[str, Any], scenario, src: str) -> str:
         return batch_engine(scenario)
     if engine not in STUDY_ENGINES:
         raise StickslipInputError(f"{src}: engine: must be one of {', '.join(STUDY_ENGINES)}, got {engine!r}")
-    if engine == "contact" and scenario.spec.well is None:
-        raise StickslipInputError(f"{src}: engine: 'contact' needs a scenario with a [well] table "
-                                  f"({scenario.name} has none), got 'contact'")
+    contact_needs_well(f"{src}: engine", engine, scenario.spec.well, scenario.name)
     return engine
 
 

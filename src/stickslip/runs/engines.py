@@ -176,14 +176,13 @@ def setup_for(scenario, params: dict[str, float], run_index: int = 0, engine: st
     Raises
     ------
     StickslipInputError
-        ``"contact"`` on a scenario without ``[well]``; ``well_friction_scale`` on another engine.
+        ``"contact"`` on a scenario without ``[well]`` (:func:`stickslip.well.spec.contact_needs_well`, through
+        :func:`~stickslip.well.engine.contact_setup`); ``well_friction_scale`` on another engine.
     """
     from stickslip.runs.overrides import setup_run
 
     setup = setup_run(scenario, params, run_index)
     if engine == "contact":
-        if scenario.spec.well is None:
-            raise fail("engine", "'contact' needs a scenario with a [well] table", scenario.name)
         from stickslip.well.engine import contact_setup
 
         return contact_setup(scenario, setup, float(params.get("well_friction_scale", 1.0)))

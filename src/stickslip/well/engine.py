@@ -29,6 +29,7 @@ import numpy as np
 from stickslip.errors import StickslipInputError, fail
 from stickslip.results import BASE_COLUMNS, Event, Phase, Result
 from stickslip.runs.overrides import RunSetup
+from stickslip.well.spec import contact_needs_well
 
 __all__ = ["ContactRun", "ContactSetup", "MAX_NODE_VALUES", "MAX_STEP", "MIN_STEPS_PER_PERIOD", "STEPS_PER_PERIOD",
            "check_contact", "contact_setup", "default_step", "friction_schedule", "simulate_metrics", "simulate_setup",
@@ -247,12 +248,13 @@ def contact_setup(scenario, setup: RunSetup, friction_scale: float = 1.0) -> Con
     Parameters
     ----------
     scenario : Scenario
-        With a ``[well]`` table.
+        With a ``[well]`` table (else refused: :func:`stickslip.well.spec.contact_needs_well`).
     setup : RunSetup
         One run (:func:`stickslip.runs.overrides.setup_run`): its chain, law, WOB schedule and top drive.
     friction_scale : float
         Factor on every wellbore friction factor [-] (the batch parameter ``well_friction_scale``).
     """
+    contact_needs_well("engine", "contact", scenario.spec.well, scenario.name)
     cs, md, on = wellbore_contact(scenario, setup.plant.string, setup.law, setup.wob, friction_scale)
     sched = friction_schedule(scenario, setup.law, setup.wob, friction_scale, setup.duration)
     base = {f.name: getattr(setup, f.name) for f in fields(RunSetup)}
@@ -367,7 +369,7 @@ def _bit_torque(setup: ContactSetup, omega: np.ndarray, phi: np.ndarray, wob_t: 
 def check_contact(setup) -> object:
     """Refuse (one line) a setup the contact engine cannot run; returns the top drive's ``LoopForm``."""
     if not isinstance(setup, ContactSetup) or setup.contact is None:
-        raise StickslipInputError("engine: 'contact' needs a scenario with a [well] table (stickslip simulate)")
+        contact_needs_well("engine", "contact", None, None)
     top = setup.top
     loop = getattr(top, "loop_form", None)
     if loop is None:

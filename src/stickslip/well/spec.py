@@ -20,6 +20,36 @@ from stickslip.units import registry
 from stickslip.validation import Density, Force, Length, Speed, Time, Torque  # the shared SI field types
 
 
+def contact_needs_well(field: str, engine: object, well: object, scenario: str | None) -> None:
+    """Refuse engine ``"contact"`` (friction against the wellbore at every node) without a ``[well]`` table.
+
+    The one check of the scenario validator (``simulation.engine``), of
+    :meth:`~stickslip.scenario.Scenario.with_overrides` (``engine``), of sweep, map and robustness files
+    (``engine``) and of the batch and engine entry points, in one message shape:
+    ``<field>: 'contact' needs a scenario with a [well] table (got scenario '<name>')``.
+
+    Parameters
+    ----------
+    field : str
+        The key that asked for the engine (with the file's name in front where there is one).
+    engine : object
+        The engine asked for; anything but ``"contact"`` passes.
+    well : object
+        The scenario's ``[well]`` table (``WellSpec``), None when it has none.
+    scenario : str or None
+        The scenario's name (None: a run set up without its scenario, named as such in the message).
+
+    Raises
+    ------
+    StickslipInputError
+        ``engine == "contact"`` and ``well is None``.
+    """
+    if engine != "contact" or well is not None:
+        return
+    got = f"scenario {scenario!r}" if scenario is not None else "a run set up without a wellbore"
+    raise StickslipInputError(f"{field}: 'contact' needs a scenario with a [well] table (got {got})")
+
+
 def to_unit(value: Any, default_unit: str, target: str, field: str) -> float:
     """A number in ``default_unit`` or a quantity string, converted to ``target``.
 
@@ -153,4 +183,4 @@ class WellSpec(_Strict):
         return value
 
 
-__all__ = ["FrictionPair", "FrictionSpec", "SurveySpec", "WellSpec", "to_unit"]
+__all__ = ["FrictionPair", "FrictionSpec", "SurveySpec", "WellSpec", "contact_needs_well", "to_unit"]
