@@ -306,15 +306,18 @@ def _gain_vector(value, field: str) -> np.ndarray:
     return arr.copy()
 
 
-def check_stabilisable(plant: Plant, internal_model: InternalModel) -> None:
+def check_stabilisable(plant: Plant, internal_model: InternalModel, modes=None) -> None:
     """Raise :class:`StickslipInputError` unless (Ā, B̄) is stabilisable.
 
     A mode of the internal model that coincides with a transmission zero of
     the plant (top torque → top speed) cannot be driven by ``u``; neither can
-    an unstable plant mode that ``B`` does not reach.
+    an unstable plant mode that ``B`` does not reach.  ``modes``: the augmented
+    plant's decomposition when the caller has it (long strings), for its eigenvalues.
     """
     A_bar, B_bar, _ = augmented_plant(plant, internal_model)
-    bad = unreachable_modes(A_bar, B_bar, only_unstable=True, eigenvalues=_augmented_eigenvalues(plant, internal_model))
+    if modes is None:
+        modes = _augmented_modes(plant, internal_model)
+    bad = unreachable_modes(A_bar, B_bar, only_unstable=True, eigenvalues=None if modes is None else modes.lam)
     if bad:
         modes = [f"{z.real:.6g}{z.imag:+.6g}j" for z in bad]
         raise fail(
@@ -337,12 +340,6 @@ def _augmented_modes(plant: Plant, internal_model: InternalModel):
                                                -np.outer(internal_model.B_c, plant.C), internal_model.A_c)
     except (RiccatiFailure, np.linalg.LinAlgError):
         return None
-
-
-def _augmented_eigenvalues(plant: Plant, internal_model: InternalModel) -> np.ndarray | None:
-    """Eigenvalues of Ā from its modal decomposition (long strings), else None (computed by the caller)."""
-    modes = _augmented_modes(plant, internal_model)
-    return None if modes is None else modes.lam
 
 
 def closed_loop_matrix(plant: Plant, internal_model: InternalModel, gains: TrackingGains) -> np.ndarray:
@@ -419,9 +416,10 @@ def design_lqr(plant: Plant, internal_model: InternalModel, Q, R) -> TrackingGai
     if Rm.size != 1 or not np.isfinite(Rm).all() or float(Rm.ravel()[0]) <= 0:
         raise fail("lqr.R", "must be a single finite number > 0 (one input: the top torque)", R)
     r = float(Rm.ravel()[0])
-    check_stabilisable(plant, internal_model)
+    modes = _augmented_modes(plant, internal_model)
+    check_stabilisable(plant, internal_model, modes)
     A_bar, B_bar, _ = augmented_plant(plant, internal_model)
-    K_bar, X = _lqr_gain(A_bar, B_bar, Qm, r, _augmented_modes(plant, internal_model))
+    K_bar, X = _lqr_gain(A_bar, B_bar, Qm, r, modes)
     if not _stable(A_bar - np.outer(B_bar, K_bar), X, Qm + r * np.outer(K_bar, K_bar)):
         raise fail(
             "lqr.Q",
