@@ -214,3 +214,79 @@ def test_detectability_at_lab_scale_accepts_a_seen_mode_and_refuses_a_hidden_one
     hidden[:k, :k] = A_e
     with pytest.raises(StickslipInputError, match="not detectable"):
         _check_observable(hidden, np.concatenate([C_e, [0.0]]), "observer.plant", only_unstable=True)
+
+
+FIELD_UNITS_SCENARIO = """
+name = "field-units-150"
+[simulation]
+duration = "60 s"
+[drillstring]
+top_drive_inertia = "930 kg*m^2"
+bit_inertia = "50 kg*m^2"
+[[drillstring.sections]]
+name = "dp"
+length = "8202 ft"
+od = "5 in"
+id = "4.276 in"
+shear_modulus = "11.5e6 psi"
+density = "490 lb/ft^3"
+elements = 120
+[[drillstring.sections]]
+name = "hwdp"
+length = "820 ft"
+od = "5 in"
+id = "3 in"
+shear_modulus = "11.5e6 psi"
+density = "490 lb/ft^3"
+elements = 18
+[[drillstring.sections]]
+name = "bha"
+length = "590 ft"
+od = "6.75 in"
+id = "2.8125 in"
+shear_modulus = "11.5e6 psi"
+density = "490 lb/ft^3"
+elements = 12
+[drillstring.damping]
+local_per_length = 0.05
+mutual_ratio = 0.05
+top_drive = "425 N*m*s/rad"
+bit = "50 N*m*s/rad"
+[bit_rock]
+preset = "paper"
+wob = "22 klbf"
+[controller]
+type = "observer-tracking"
+reference = "100 rpm"
+"""
+
+
+def test_stickslip_design_of_a_150_element_field_unit_string_equals_python_control(tmp_path, capsys):
+    # the whole path: a scenario in ft / in / psi / lb/ft³ / klbf / rpm, the default LQR (energy weights) and
+    # the default disturbance-augmented Kalman observer, 302 and 302 states, through `stickslip design`
+    import json
+
+    import control
+
+    from stickslip.cli import main
+    from stickslip.scenario import load_scenario
+
+    path = tmp_path / "field.toml"
+    path.write_text(FIELD_UNITS_SCENARIO)
+    assert main(["design", str(path), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    p = load_scenario(path).plant()
+    im = InternalModel.step()
+    A, b, Q, r = _lqr(p, im)
+    assert A.shape[0] >= SIGN_MIN_STATES
+    K_ref, _, _ = control.lqr(A, b[:, None], Q, np.array([[r]]))
+    K = np.concatenate([d["K_S"], -np.atleast_1d(d["K_R"])])
+    np.testing.assert_allclose(K, np.ravel(K_ref), rtol=0, atol=GAIN_RTOL * np.max(np.abs(K_ref)))
+    A_e, _, C_e = augmented_matrices(p)
+    W, V = default_noise(p)
+    G = np.zeros((p.m + 1, 2))
+    G[:p.m, 0] = p.B
+    G[p.m, 1] = 1.0
+    L_ref, _, _ = control.lqe(A_e, G, C_e[None, :], np.diag(W), np.array([[V]]))
+    np.testing.assert_allclose(d["L"], np.ravel(L_ref), rtol=0, atol=GAIN_RTOL * np.max(np.abs(L_ref)))
+    assert max(z[0] if isinstance(z, list) else complex(z).real for z in d["closed_loop_poles"]) < 0
