@@ -58,7 +58,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stickslip.control.riccati import RESIDUAL_MAX, RiccatiFailure
+from stickslip.control.riccati import RESIDUAL_MAX, RiccatiFailure, blas_threads
 
 #: Random probe vectors of the residual check [-].
 PROBES = 8
@@ -121,6 +121,8 @@ CACHE_SIZE = 2
 def modes_of(A: np.ndarray) -> Modes:
     """:class:`Modes` of the real square matrix ``A`` (``dgeev`` with balancing, then ``V⁻¹``), cached by content.
 
+    The BLAS threads are those of :func:`~stickslip.control.riccati.design_threads` (idle cores).
+
     Raises
     ------
     RiccatiFailure
@@ -132,13 +134,14 @@ def modes_of(A: np.ndarray) -> Modes:
     key = hashlib.blake2b(A.tobytes(), digest_size=16).hexdigest() + str(A.shape)
     if key in _CACHE:
         return _CACHE[key]
-    lam, V = eig(A, check_finite=False)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)  # scipy's note on a singular (defective) V
-            Vinv = inv(V, check_finite=False)
-    except np.linalg.LinAlgError:
-        raise RiccatiFailure("singular eigenvector matrix") from None
+    with blas_threads():
+        lam, V = eig(A, check_finite=False)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)  # scipy's note on a singular (defective) V
+                Vinv = inv(V, check_finite=False)
+        except np.linalg.LinAlgError:
+            raise RiccatiFailure("singular eigenvector matrix") from None
     modes = Modes(lam, V, Vinv, _pairing(lam))
     while len(_CACHE) >= CACHE_SIZE:
         _CACHE.pop(next(iter(_CACHE)))
