@@ -118,9 +118,9 @@ def unreachable_modes(A: np.ndarray, B: np.ndarray, only_unstable: bool = False,
     B_hat = B_hat / np.where(np.linalg.norm(B_hat, axis=0) > 0, np.linalg.norm(B_hat, axis=0), 1.0)
     scale = 1.0 + _two_norm(A)
     bad = []
-    # a mode counts as stable when its real part is below the eigenvalue's rounding floor (64 eps ‖A‖) and
-    # PBH_TOL of its own size: ‖A‖ alone (PBH_TOL ‖A‖) would call every mode of a stiff lab rig
-    # (‖A‖ ~ 1e13 1/s²-scaled entries) marginal, and test stable modes it need not see
+    # a mode counts as stable when its real part is below the eigenvalue's rounding floor (64 eps ‖A‖) plus
+    # PBH_TOL of its own size; the band PBH_TOL ‖A‖ alone called lightly damped but clearly stable modes of a
+    # stiff lab rig marginal (‖A‖ ≈ 3e9 unbalanced: every |Re λ| < 3 1/s) and sent them to the SVD test
     stable_below = 64.0 * np.finfo(float).eps * scale
     for lam in (np.linalg.eigvals(A) if eigenvalues is None else eigenvalues):
         if only_unstable and lam.real < -(stable_below + PBH_TOL * (1.0 + abs(lam))):
