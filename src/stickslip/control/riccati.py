@@ -55,7 +55,8 @@ from __future__ import annotations
 
 import numpy as np
 
-#: From this many states on, :func:`solve_care` is used instead of the dense generalised-Schur route.
+#: From this many states on the long-string routes (:mod:`stickslip.control.modal_riccati`, then
+#: :func:`solve_care`) are used instead of the dense generalised-Schur route.
 SIGN_MIN_STATES = 128
 #: Largest accepted relative CARE residual ``‖Res‖_F / (‖Q‖_F + ‖AᵀX‖_F + ‖XA‖_F + ‖XGX‖_F)`` [-]:
 #: measured 1e-13 (n = 4) to 1.4e-9 (n = 256); a failed iteration leaves O(1).
