@@ -73,7 +73,9 @@ def test_sign_route_equals_the_dense_route(name, problem):
     assert np.max(np.linalg.eigvals(A - B @ gain).real) < 0
 
 
-def test_long_string_designs_take_the_sign_route_and_match_python_control():
+def test_long_string_designs_match_python_control():
+    # since the modal Kleinman route these designs take it (asserted in test_modal_riccati.py); the sign
+    # route is checked directly by the solve_care tests here
     import control
 
     p = plant(preset("paper", n_pipe=62))  # n = 65: 129 states, 130 with the internal model
