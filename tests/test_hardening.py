@@ -217,6 +217,26 @@ def test_reference_engine_stops_a_run_projected_beyond_its_time_budget(tmp_path,
     assert not (tmp_path / "o").exists()
 
 
+def test_reference_engine_stops_a_run_projected_beyond_its_memory_budget(tmp_path, monkeypatch):
+    # every step's interpolant is kept until the grid is sampled: a long stiff run (a 430-element string:
+    # 15.7 GB after 10 min before this guard; now refused after 4 096 evaluations, 7 s) must stop in one
+    # line naming the fast engine, before it fills the memory, and write nothing
+    import stickslip.sim.hybrid as hybrid
+
+    monkeypatch.setattr(hybrid, "MEMORY_WARMUP_CALLS", 256)
+    monkeypatch.setattr(hybrid, "MAX_DENSE_BYTES", 2**16)  # the 100-s open loop projects about 0.5 MiB
+    path = tmp_path / "s.toml"
+    path.write_text(OPEN)
+    code, _, err = run(["simulate", path, "--out", tmp_path / "o"])
+    assert code == 1 and err.count("\n") == 1, err
+    assert "of memory for this run" in err and "limit 64 KiB" in err and "engine = 'fast'" in err, err
+    assert not (tmp_path / "o").exists()
+    # the default budget leaves the paper's runs alone
+    monkeypatch.setattr(hybrid, "MAX_DENSE_BYTES", 4 * 2**30)
+    code, _, err = run(["simulate", path, "--out", tmp_path / "o2"])
+    assert code == 0, err
+
+
 def test_reference_engine_reports_progress(tmp_path):
     import stickslip
     from stickslip.sim.hybrid import reporting

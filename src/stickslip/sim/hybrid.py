@@ -46,6 +46,16 @@ DIVERGED = 1e9
 MAX_WALL_S = 1800.0
 #: Wall time [s] measured before the projection is trusted.
 WARMUP_S = 5.0
+#: Largest projected memory of a reference run's dense output [bytes]: every step's interpolant is kept
+#: until the output grid is sampled (DOP853: 8 state vectors per step, about 15 right-hand-side calls),
+#: so a long stiff run fills the memory before its time budget is reached (a 430-element string:
+#: 15.7 GB after 10 min).  A run projected beyond it stops with a :class:`SimulationError` naming the
+#: fast engine.
+MAX_DENSE_BYTES = 4 * 2**30
+#: Bytes of dense output counted per right-hand-side call and state (an upper bound over the methods) [-].
+DENSE_BYTES_PER_CALL_STATE = 8.0
+#: Right-hand-side calls before the memory projection is trusted [-].
+MEMORY_WARMUP_CALLS = 4096
 #: Called with the simulated time [s] while a reference run progresses (set by :func:`reporting`).
 _PROGRESS: contextvars.ContextVar = contextvars.ContextVar("stickslip_hybrid_progress", default=None)
 
@@ -80,8 +90,9 @@ def show_progress(duration: float, enabled: bool = True):
 class _Watch:
     """Counts right-hand-side calls: reports progress and stops runs projected beyond :data:`MAX_WALL_S`."""
 
-    def __init__(self, duration: float) -> None:
+    def __init__(self, duration: float, n_states: int = 0) -> None:
         self.duration = duration
+        self.bytes_per_call = DENSE_BYTES_PER_CALL_STATE * n_states
         self.calls = 0
         self.tic = time.perf_counter()
         self.progress = _PROGRESS.get()
@@ -99,6 +110,15 @@ class _Watch:
         elapsed = time.perf_counter() - self.tic
         if self.progress is not None:
             self.progress(t)
+        if self.calls >= MEMORY_WARMUP_CALLS and t > 0:
+            memory = self.calls * self.bytes_per_call * max(1.0, self.duration / t)
+            if memory > MAX_DENSE_BYTES:
+                raise SimulationError(
+                    f"the reference engine would need about {_size(memory)} of memory for this run "
+                    f"({t:.4g} of {self.duration:g} s simulated in {self.calls} evaluations of "
+                    f"{int(self.bytes_per_call / DENSE_BYTES_PER_CALL_STATE)} states; limit "
+                    f"{_size(MAX_DENSE_BYTES)}): use engine = 'fast' or a shorter duration"
+                )
         if elapsed > WARMUP_S and t > 0:
             projected = elapsed * self.duration / t
             if projected > MAX_WALL_S:
@@ -107,6 +127,14 @@ class _Watch:
                     f"({t:.4g} of {self.duration:g} s simulated in {elapsed:.1f} s, {self.calls} evaluations; "
                     f"limit {_span(MAX_WALL_S)}): use engine = 'fast' or a shorter duration"
                 )
+
+
+def _size(n_bytes: float) -> str:
+    """A memory size for messages: KiB, MiB or GiB."""
+    for unit, size in (("GiB", 2**30), ("MiB", 2**20)):
+        if n_bytes >= size:
+            return f"{n_bytes / size:.0f} {unit}"
+    return f"{n_bytes / 2**10:.0f} KiB"
 
 
 def _span(seconds: float) -> str:
@@ -284,7 +312,7 @@ def simulate_hybrid(
     segments: list[_Segment] = []
     events: list[Event] = []
     peaks: list[tuple[float, float]] = []
-    watch = _Watch(duration)
+    watch = _Watch(duration, z.size)
     t = 0.0
     mode = choose_mode(z, t)
     n_events = 0
