@@ -96,8 +96,16 @@ def metric(page, side: str, key: str) -> float:
     return float(page.locator(f"#m-{side}-{key}").get_attribute("data-si"))
 
 
-def trace(page, graph_id: str, index: int) -> dict:
-    """``{"x": [...], "y": [...], "name": ...}`` of a trace as plotly.js holds it in the page (decoded)."""
+def trace(page, graph_id: str, index: int, timeout: float = 60.0) -> dict:
+    """``{"x": [...], "y": [...], "name": ...}`` of a trace as plotly.js holds it in the page (decoded).
+
+    Waits until plotly.js holds the trace: while ``Plotly.react`` redraws a figure (its new data already
+    set, the metrics table of the same callback already shown) ``_fullData`` is briefly null.
+    """
+    page.wait_for_function(
+        """([id, i]) => { const g = document.querySelector('#' + id + ' .js-plotly-plot');
+             return !!(g && g._fullData && g._fullData.length > i && g._fullData[i].x); }""",
+        arg=[graph_id, index], timeout=timeout * 1e3)
     return page.evaluate(
         """([id, i]) => { const g = document.querySelector('#' + id + ' .js-plotly-plot');
              const tr = g._fullData[i]; return {name: tr.name, x: Array.from(tr.x), y: Array.from(tr.y)}; }""",
