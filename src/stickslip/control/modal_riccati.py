@@ -159,10 +159,8 @@ def block_lower_modes(top: Modes, A21: np.ndarray, A22: np.ndarray) -> Modes:
 
     k, q = top.lam.size, A22.shape[0]
     mu, W = eig(A22)
-    Y = np.empty((q, k), dtype=complex)
-    AV = A21 @ top.V
-    for i in range(k):
-        Y[:, i] = np.linalg.solve(top.lam[i] * np.eye(q) - A22, AV[:, i])
+    shifted = top.lam[:, None, None] * np.eye(q) - A22  # (k, q, q): λ_i I − A22 for every plant mode
+    Y = np.linalg.solve(shifted, (A21 @ top.V).T[:, :, None])[:, :, 0].T
     lam = np.concatenate([top.lam, mu])
     V = np.block([[top.V, np.zeros((k, q))], [Y, W]])
     Winv = np.linalg.inv(W)
@@ -280,6 +278,14 @@ class CareGain:
     steps: int
 
 
+def _apply_weight(Q, Y: np.ndarray) -> np.ndarray:
+    """``Q Y`` for a dense ``Q`` or a factored ``(F, W)`` meaning ``F W Fᵀ``."""
+    if isinstance(Q, tuple):
+        F = np.asarray(Q[0], dtype=float)
+        return F @ (np.atleast_2d(Q[1]) @ (F.T @ Y))
+    return np.asarray(Q, dtype=float) @ Y
+
+
 def _weight_modal(modes: Modes, Q) -> np.ndarray:
     """``Vᴴ Q V`` for a dense ``Q`` or a factored ``(F, W)`` meaning ``F W Fᵀ`` (O(k² rank))."""
     V = modes.V
@@ -287,8 +293,7 @@ def _weight_modal(modes: Modes, Q) -> np.ndarray:
         F, W = Q
         FV = np.asarray(F, dtype=float).T @ V
         return FV.conj().T @ (np.atleast_2d(W) @ FV)
-    Q = np.asarray(Q, dtype=float)
-    return V.conj().T @ (Q @ V)
+    return V.conj().T @ _apply_weight(Q, V)
 
 
 def _lyapunov_p(E, GP, bt, q0, c0, kt, r):
@@ -360,8 +365,7 @@ def _probe_residual(A, b, Q, r, modes: Modes, Xt) -> float:
     XZ = X_of(Zp)
     XAZ = X_of(A @ Zp)
     Xb = X_of(b[:, None])[:, 0]
-    QZ = (np.asarray(Q[0], dtype=float) @ (np.atleast_2d(Q[1]) @ (np.asarray(Q[0], dtype=float).T @ Zp))
-          if isinstance(Q, tuple) else np.asarray(Q, dtype=float) @ Zp)
+    QZ = _apply_weight(Q, Zp)
     AtXZ = A.T @ XZ
     XGXZ = np.outer(Xb, b @ XZ) / r
     res = AtXZ + XAZ - XGXZ + QZ
@@ -369,7 +373,8 @@ def _probe_residual(A, b, Q, r, modes: Modes, Xt) -> float:
     return float(np.linalg.norm(res) / max(scale, 1e-300))
 
 
-def care_gain(A: np.ndarray, b: np.ndarray, Q, r: float, modes: Modes | None = None) -> CareGain:
+def care_gain(A: np.ndarray, b: np.ndarray, Q, r: float, modes: Modes | None = None,
+              prove_stable: bool = True) -> CareGain:
     """Gain ``K = bᵀ X / r`` of the stabilising solution of ``Aᵀ X + X A − X b bᵀ X / r + Q = 0``.
 
     Parameters
@@ -383,6 +388,9 @@ def care_gain(A: np.ndarray, b: np.ndarray, Q, r: float, modes: Modes | None = N
         Input weight, > 0.
     modes : Modes, optional
         The decomposition of ``A`` (default :func:`modes_of`).
+    prove_stable : bool
+        Try the Cholesky factor of ``X̃`` (O(k³/3)) for :attr:`CareGain.proven_stable`; False leaves it
+        False (a caller that does not use it: the Kalman design).
 
     Returns
     -------
@@ -391,7 +399,7 @@ def care_gain(A: np.ndarray, b: np.ndarray, Q, r: float, modes: Modes | None = N
     Raises
     ------
     RiccatiFailure
-        No modal route (repeated eigenvalues, unreachable marginal mode), no convergence, or a
+        No modal route (a defective matrix, an unreachable marginal mode), no convergence, or a
         residual above :data:`~stickslip.control.riccati.RESIDUAL_MAX`.
     """
     A = np.asarray(A, dtype=float)
@@ -406,9 +414,11 @@ def care_gain(A: np.ndarray, b: np.ndarray, Q, r: float, modes: Modes | None = N
     residual = _probe_residual(A, b, Q, r, shifted, Xt)
     if not residual <= RESIDUAL_MAX:
         raise RiccatiFailure(f"modal route: relative residual {residual:.3g} > {RESIDUAL_MAX:g}")
-    try:
-        np.linalg.cholesky(Xt)
-        proven = True
-    except np.linalg.LinAlgError:
-        proven = False
+    proven = False
+    if prove_stable:
+        try:
+            np.linalg.cholesky(Xt)
+            proven = True
+        except np.linalg.LinAlgError:
+            pass
     return CareGain(K=K, residual=residual, proven_stable=proven, steps=steps)

@@ -178,7 +178,7 @@ def _lqe_gain(A, G, C, W, V) -> np.ndarray:
         try:
             with blas_threads():
                 modes = modal_riccati.modes_of(A).transposed()
-                return modal_riccati.care_gain(A.T, C, (G, W), V, modes).K
+                return modal_riccati.care_gain(A.T, C, (G, W), V, modes, prove_stable=False).K
         except (RiccatiFailure, np.linalg.LinAlgError):
             pass  # the sign route below
         try:
