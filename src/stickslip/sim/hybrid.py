@@ -88,11 +88,12 @@ def show_progress(duration: float, enabled: bool = True):
 
 
 class _Watch:
-    """Counts right-hand-side calls: reports progress and stops runs projected beyond :data:`MAX_WALL_S`."""
+    """Counts right-hand-side calls: reports progress and stops runs projected beyond :data:`MAX_WALL_S` or
+    :data:`MAX_DENSE_BYTES` (``n_states`` states each)."""
 
     def __init__(self, duration: float, n_states: int = 0) -> None:
         self.duration = duration
-        self.bytes_per_call = DENSE_BYTES_PER_CALL_STATE * n_states
+        self.n_states = n_states
         self.calls = 0
         self.tic = time.perf_counter()
         self.progress = _PROGRESS.get()
@@ -111,12 +112,12 @@ class _Watch:
         if self.progress is not None:
             self.progress(t)
         if self.calls >= MEMORY_WARMUP_CALLS and t > 0:
-            memory = self.calls * self.bytes_per_call * max(1.0, self.duration / t)
+            memory = self.calls * DENSE_BYTES_PER_CALL_STATE * self.n_states * max(1.0, self.duration / t)
             if memory > MAX_DENSE_BYTES:
                 raise SimulationError(
                     f"the reference engine would need about {_size(memory)} of memory for this run "
                     f"({t:.4g} of {self.duration:g} s simulated in {self.calls} evaluations of "
-                    f"{int(self.bytes_per_call / DENSE_BYTES_PER_CALL_STATE)} states; limit "
+                    f"{self.n_states} states; limit "
                     f"{_size(MAX_DENSE_BYTES)}): use engine = 'fast' or a shorter duration"
                 )
         if elapsed > WARMUP_S and t > 0:
