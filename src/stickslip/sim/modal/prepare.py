@@ -522,11 +522,9 @@ def _diagonalised(mats: tuple, m: int = 0) -> tuple[_Modal, _Modal]:
     states) with deliberately chosen BLAS threads."""
     if mats[0].shape[0] < THREADED_MIN_STATES:  # small loops: one dgeev each, no thread limits (µs matter)
         return _modal_complex(mats[0], "stick"), _modal_complex(mats[1], "slip")
-    from threadpoolctl import threadpool_limits
+    from stickslip.control.riccati import blas_threads
 
-    from stickslip.control.riccati import design_threads
-
-    with threadpool_limits(limits=design_threads(), user_api="blas"):
+    with blas_threads():
         return _modal(mats[0], "stick", m), _modal(mats[1], "slip", m)
 
 
