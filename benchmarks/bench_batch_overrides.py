@@ -34,7 +34,7 @@ import time
 import numpy as np
 
 import stickslip
-from common import ROOT, host, write_result
+from common import ROOT, blas_threads, host, write_result
 from stickslip.runs.chunks import DIVERGED, METRICS, run_chunk
 from stickslip.runs.inputs import chunk_inputs
 from stickslip.runs.outcomes import status_text
@@ -88,14 +88,6 @@ def kernel_only(scenario, names, values):
     z0 = np.tile(setup.x0, (values.shape[0], 1))
     return lambda: fast.batch_metrics(model, inp.law_ids, inp.law_params, inp.bp_times, inp.r_values,
                                       inp.w_values, inp.durations, z0=z0, parallel=True)
-
-
-def blas_threads() -> object:
-    try:
-        from threadpoolctl import threadpool_info
-    except ImportError:  # pragma: no cover
-        return None
-    return [{"api": d.get("internal_api"), "threads": d.get("num_threads")} for d in threadpool_info()]
 
 
 def compare(n: int, reps: int, case: dict[str, np.ndarray], scenario) -> dict:

@@ -29,18 +29,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import ROOT, host, write_result  # noqa: E402
+from common import ROOT, blas_threads, host, write_result  # noqa: E402
 
 import stickslip  # noqa: E402
-
-
-def blas_threads() -> object:
-    """The BLAS libraries loaded and their thread counts (``threadpoolctl``), None without it."""
-    try:
-        from threadpoolctl import threadpool_info
-    except ImportError:  # pragma: no cover
-        return None
-    return [{"api": d.get("internal_api"), "threads": d.get("num_threads")} for d in threadpool_info()]
 
 
 def per_run_cost(sc, wobs, reps: int) -> dict:

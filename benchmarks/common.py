@@ -23,6 +23,15 @@ def host() -> dict[str, object]:
             "numpy": np.__version__}
 
 
+def blas_threads() -> object:
+    """The BLAS libraries loaded and their thread counts (``threadpoolctl``), None without it."""
+    try:
+        from threadpoolctl import threadpool_info
+    except ImportError:  # pragma: no cover
+        return None
+    return [{"api": d.get("internal_api"), "threads": d.get("num_threads")} for d in threadpool_info()]
+
+
 def best_of(fn, reps: int, clock=time.perf_counter):
     """``(shortest time [s], last result)`` of ``reps`` calls of ``fn()``: wall time, or ``clock=time.process_time``
     for the CPU time of the process (all threads)."""
