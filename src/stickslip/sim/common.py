@@ -162,20 +162,26 @@ def _first_at_or_after(o_first, dt, cnt, t_lim):
     return i
 
 
-@njit(cache=True)
-def _metric_block(o_first, dt, om, uu, cnt, slip, r, T_end, settle_end, has_ref, acc):
-    """:func:`_metric_point` at ``cnt`` consecutive grid points ``t_i = (o_first + i) dt`` at once.
-
-    ``om[i]``, ``uu[i]``: bit speed [rad/s] (read only when ``slip``; 0 otherwise) and top torque [N·m].
-    The same accumulator as point by point (maxima and minima order-free, the second-half sum in time
-    order, the settling state from the last point outside the band), with branch-free loops over the
-    block instead of one call per point.
-    """
+@njit(cache=True, inline="always")
+def _fold_torque(uu, cnt, acc):
+    """The peak |top torque| of :func:`_metric_point` over ``cnt`` grid points ``uu`` [N·m] at once."""
     tq = acc[8]
     for i in range(cnt):
         a = abs(uu[i])
         tq = a if a > tq else tq
     acc[8] = tq
+
+
+@njit(cache=True)
+def _metric_block(o_first, dt, om, cnt, slip, r, T_end, settle_end, has_ref, acc):
+    """The bit-speed part of :func:`_metric_point` at ``cnt`` consecutive grid points
+    ``t_i = (o_first + i) dt`` at once (the top torque's: :func:`_fold_torque`).
+
+    ``om[i]``: bit speed [rad/s] (read only when ``slip``; 0 otherwise).
+    The same accumulator as point by point (maxima and minima order-free, the second-half sum in time
+    order, the settling state from the last point outside the band), with branch-free loops over the
+    block instead of one call per point.
+    """
     h = _first_at_or_after(o_first, dt, cnt, 0.5 * T_end)
     if slip:
         pk = acc[7]
@@ -210,19 +216,40 @@ def _metric_block(o_first, dt, om, uu, cnt, slip, r, T_end, settle_end, has_ref,
                 if abs(v - r) > band:
                     k = i
                     break
-            if k < 0:
-                if acc[9] > 0.5:
-                    acc[4] = o_first * dt  # the block's first point is back inside
-                    acc[9] = 0.0
-                acc[5] = 0.0
-            elif k < e - 1:
-                acc[4] = (o_first + k + 1) * dt  # first point back inside after the last excursion
-                acc[9] = 0.0
-                acc[5] = 0.0
-            else:
-                acc[9] = 1.0
-                acc[5] = 1.0
-            acc[6] = 1.0
+            _settle_fold(o_first, dt, k, e, acc)
+
+
+@njit(cache=True, inline="always")
+def _settle_fold(o_first, dt, k, e, acc):
+    """The settling state after ``e > 0`` points of a block inside the settling window whose last point
+    outside the band is ``k`` (-1: none)."""
+    if k < 0:
+        if acc[9] > 0.5:
+            acc[4] = o_first * dt  # the block's first point is back inside
+            acc[9] = 0.0
+        acc[5] = 0.0
+    elif k < e - 1:
+        acc[4] = (o_first + k + 1) * dt  # first point back inside after the last excursion
+        acc[9] = 0.0
+        acc[5] = 0.0
+    else:
+        acc[9] = 1.0
+        acc[5] = 1.0
+    acc[6] = 1.0
+
+
+@njit(cache=True)
+def _metric_inside(o_first, dt, cnt, h, sum_after, outside, settle_end, has_ref, acc):
+    """The bit-speed part of :func:`_metric_block` for a block of slip points proven to raise no maximum
+    and lower no minimum (:mod:`stickslip.sim.modal.metric_bounds`): only the second-half sum
+    ``sum_after`` of its points ``h … cnt − 1`` [rad/s], their count and the settling state, with the
+    block's points all inside the settling band (``outside`` -1) or all outside it (``cnt − 1``)."""
+    acc[2] += sum_after
+    acc[3] += float(cnt - h)
+    if has_ref:
+        e = _first_at_or_after(o_first, dt, cnt, settle_end)
+        if e > 0:
+            _settle_fold(o_first, dt, min(outside, e - 1), e, acc)
 
 
 @njit(cache=True)

@@ -118,11 +118,12 @@ STEP_REGULAR, STEP_TO_TARGET, STEP_TO_TICK, STEP_FREE = 0, 2, 3, 4
 #: Integer loop state ``si``: mode, clock tick (finest steps), on the grid, desired level, a located
 #: event pending (and its tick), previous friction polynomial valid, next breakpoint, counters
 #: (events, peaks, steps, rejected, irregular, zero-length steps, step records, stick events), status,
-#: the current step (kind, level, tick it goes to), the target's tick and whether it is the end.
+#: the current step (kind, level, tick it goes to), the target's tick and whether it is the end, and the
+#: interior points of the batch metric channels computed (see :mod:`~stickslip.sim.modal.metric_bounds`).
 (I_MODE, I_TICK, I_ON_GRID, I_JDES, I_PENDING, I_TICK_PEND, I_HAVE_PREV, I_IB, I_N_EV, I_N_PK, I_N_STEPS,
  I_N_REJ, I_N_IRR, I_ZERO, I_N_REC, I_N_STICK, I_STATUS, I_KIND, I_LEVEL, I_TO_TICK, I_TICK_H,
- I_IS_END) = range(22)
-N_SI = 22
+ I_IS_END, I_N_PTS) = range(23)
+N_SI = 23
 #: Float loop state ``sf``: time [s], cap of irregular steps [s], pending event time [s], start and length
 #: of the previous slip step [s], drive schedule value r, weight on bit [N], error bound [rad/s], last
 #: stick time [s], stuck time in the second half [s], failure time [s], the current step's length [s]
@@ -135,12 +136,12 @@ N_SF = 18
 
 #: Integer counters of a run (``info_i``) and floats (``info_f``).
 (INFO_STATUS, INFO_EVENTS, INFO_PEAKS, INFO_STEPS, INFO_REJECTED, INFO_IRREGULAR, INFO_MODE_END, INFO_MODE0,
- INFO_RECORDS) = range(9)
+ INFO_RECORDS, INFO_POINTS) = range(10)
 N_INFO_I = 10
 INFO_T_FAIL, INFO_ERROR_BOUND = 0, 1
 N_INFO_F = 4
 #: Columns of the per-run info of a batch (``batch_metrics(return_info=True)``).
-BATCH_INFO = ("n_events", "n_steps", "n_rejected", "t_fail_s", "error_bound_rad_s")
+BATCH_INFO = ("n_events", "n_steps", "n_rejected", "t_fail_s", "error_bound_rad_s", "n_points_computed")
 #: Slots of the metric accumulator of :func:`stickslip.sim.common._metric_point` the kernel updates
 #: at located peaks: largest bit speed of the second half, overall peak bit speed.
 ACC_HI, ACC_LO, ACC_PEAK = 0, 1, 7
@@ -152,9 +153,12 @@ REC_MODE, REC_LEVEL, REC_OUT = 0, 1, 2
 
 #: One prepared closed loop (see :class:`~stickslip.sim.modal.prepare.FastModel`): modal data per mode
 #: (``[TAB_STICK]``, ``[TAB_SLIP]``), the step tables of every level (``[mode, level]``), the interior
-#: tables, the output rows and the ladder: largest step ``H0`` [s], ``J`` levels, ``h = dt_out · 2^a``.
+#: tables, the output rows, the bounds of the interior metric points (``xeq … Csuf``, see
+#: :func:`~stickslip.sim.modal.metric_bounds.skip_tables`) and the ladder: largest step ``H0`` [s], ``J``
+#: levels, ``h = dt_out · 2^a``.
 Tables = namedtuple("Tables", "lam nr im_idx W Winv beta_r beta_d chat_w chat_T chat_u t1row cby "
-                              "Rt rhot Wgt Eend Prend Pdend Eint Print Pdint int_start Cint u_r bit H0 J a")
+                              "Rt rhot Wgt Eend Prend Pdend Eint Print Pdint int_start Cint xeq Cabs eq_marg eq_ok "
+                              "Csuf u_r bit H0 J a")
 #: The table of one step: output rows at the evaluation points (R, rho, Wg) and the end update.
 StepTable = namedtuple("StepTable", "R rho Wg E Pr Pd")
 #: The parameters of one run.
@@ -168,6 +172,7 @@ Batch = namedtuple("Batch", "law_ids pars bp_t bp_tick r_vals w_vals n_bp T_ends
                             "kappa_max has_ref settle_ends")
 #: Scratch of a run: modal states, the step's node values and checks, Newton system, Hermite coefficients,
 #: φ-function and table buffers, the irregular step tables per mode, recent event times, the metric
-#: accumulator, the friction polynomial of the previous step and its extrapolation to this step.
+#: accumulator, the friction polynomial of the previous step and its extrapolation to this step and the
+#: interior points of the two metric channels.
 Work = namedtuple("Work", "xi xin xit eta z g yv ydv Fv dFv ychk f Jm rhs coef phib Et Prt Pdt "
                           "irr ev_recent acc g_prev gpred omb uub")

@@ -25,20 +25,21 @@ import numpy as np
 from numba import njit, prange
 
 from stickslip.sim.common import (
-    PK_T, PK_W, _finish_metrics, _metric_block, _metric_point, _peak_max, _peak_sample, _peak_start, grown_buffers,
+    PK_T, PK_W, _finish_metrics, _first_at_or_after, _fold_torque, _metric_block, _metric_inside, _metric_point, _peak_max, _peak_sample, _peak_start, grown_buffers,
 )
 from stickslip.sim.modal.algebra import _floor_log2, _from_phys, _rowval, _trailing_zeros, _write_eta
 from stickslip.sim.modal.constants import (
     ACC_HI, ACC_LO, ACC_PEAK, FAR, F_ERR, F_ERR_SUM, F_IRR_CAP, F_R, F_STICK_ACC, F_STICK_T, F_T, F_T_FAIL,
     F_T_H, F_T_PEND, F_T_PREV, F_TAU, F_TAU_PREV, F_W, I_HAVE_PREV, I_IB, I_IS_END, I_JDES, I_KIND, I_LEVEL,
-    I_MODE, I_N_EV, I_N_IRR, I_N_PK, I_N_REC, I_N_REJ, I_N_STEPS, I_N_STICK, I_ON_GRID, I_PENDING, I_STATUS,
+    I_MODE, I_N_EV, I_N_IRR, I_N_PK, I_N_PTS, I_N_REC, I_N_REJ, I_N_STEPS, I_N_STICK, I_ON_GRID, I_PENDING, I_STATUS,
     I_TICK, I_TICK_H, I_TICK_PEND, I_TO_TICK, I_ZERO, INFO_ERROR_BOUND, INFO_EVENTS, INFO_IRREGULAR,
-    INFO_MODE0, INFO_MODE_END, INFO_PEAKS, INFO_RECORDS, INFO_REJECTED, INFO_STATUS, INFO_STEPS, INFO_T_FAIL,
+    INFO_MODE0, INFO_MODE_END, INFO_PEAKS, INFO_POINTS, INFO_RECORDS, INFO_REJECTED, INFO_STATUS, INFO_STEPS, INFO_T_FAIL,
     MAX_EVENTS_PER_STEP, N_ACC, N_EVAL, N_INFO_F, N_INFO_I, N_SF, N_SI, NU, REC_LEVEL, REC_MODE, REC_OUT,
     SLIP_BACK, SLIP_FWD, ST_ACCURACY, ST_CHATTER, ST_LOOP, ST_OK, ST_PEAKS_FULL, STEP_FREE, STEP_REGULAR,
     STEP_TO_TARGET, STEP_TO_TICK, STICK, TAB_SLIP, TAB_STICK, TN, Batch, Record, Run, StepTable, Tables, Work,
 )
 from stickslip.sim.modal.constants import F_PK, GROW_MARGIN, MAX_EVENTS, MAX_INTERIOR, ST_GROW
+from stickslip.sim.modal.metric_bounds import block_bound, suffix_sum
 from stickslip.sim.modal.events import _bisect, _breakpoint, _poly, _static, _transition
 from stickslip.sim.modal.step import _end_update, _friction_level, _slip_try, _stick_try
 from stickslip.sim.modal.tables import _fill_table, _mode_data
@@ -422,32 +423,83 @@ def _channel_forcing(C, c, N, g, i0, cnt, out):
 
 
 @njit(cache=True, inline="always")
+def _torque_points(tb, run, wk, si, sf, C, i0, cnt):
+    """The top torque at the step's interior points into the peak |torque|, unless the block's bound
+    (:func:`~stickslip.sim.modal.metric_bounds.block_bound`) proves none of them exceeds it."""
+    N = wk.xi.shape[0]
+    s = _table_of(si[I_MODE])
+    r = sf[F_R]
+    slip = si[I_MODE] != STICK
+    base = tb.u_r * r
+    if tb.eq_ok[s] != 0:
+        v, b = block_bound(tb, s, 1, si[I_LEVEL], i0, wk.xi, r, wk.g, slip)
+        if abs(v + base) + b <= wk.acc[8]:
+            return
+    uu = wk.uub
+    si[I_N_PTS] += cnt
+    _channel_sum(C, 1, tb.nr[s], N, tb.im_idx[s], wk.xi, r, base, i0, cnt, uu)
+    if slip:
+        _channel_forcing(C, 1, N, wk.g, i0, cnt, uu)
+    _fold_torque(uu, cnt, wk.acc)
+
+
+@njit(cache=True, inline="always")
+def _speed_inside(tb, run, wk, si, sf, i0, o_first, dt, cnt):
+    """True (and the block folded into the metrics) when the bound of the bit speed at the slip step's
+    interior points proves that none of them raises its peak or the second half's maximum or lowers the
+    minimum, and that they lie all inside or all outside the settling band."""
+    s = TAB_SLIP
+    if tb.eq_ok[s] == 0:
+        return False
+    acc = wk.acc
+    r = sf[F_R]
+    v, b = block_bound(tb, s, 0, si[I_LEVEL], i0, wk.xi, r, wk.g, True)
+    if v + b > acc[ACC_PEAK]:
+        return False
+    h = _first_at_or_after(o_first, dt, cnt, 0.5 * run.T_end)
+    if h < cnt and (v + b > acc[ACC_HI] or v - b < acc[ACC_LO]):
+        return False
+    outside = -1  # the block's last point outside the settling band: none (-1) or its last (cnt - 1)
+    if run.has_ref and o_first * dt < run.settle_end:
+        band = 0.02 * abs(r)
+        if abs(v - r) - b > band:
+            outside = cnt - 1
+        elif abs(v - r) + b > band:
+            return False
+    sum_after = suffix_sum(tb, s, i0 + h, wk.xi, r, wk.g, True) if h < cnt else 0.0
+    _metric_inside(o_first, dt, cnt, h, sum_after, outside, run.settle_end, run.has_ref, acc)
+    return True
+
+
+@njit(cache=True, inline="always")
 def _interior_metrics(tb, run, wk, si, sf):
     """Interior output points of a long aligned step, for the metrics: the bit speed and the top torque
     straight from the step's start state through their real channel tables (``tb.Cint[s, k, c, i]``, see
     ``prepare._metric_table``), O(N) per point, summed term by term over all points at once
     (:func:`_channel_sum`), then folded into the metrics as one block
-    (:func:`~stickslip.sim.common._metric_block`)."""
+    (:func:`~stickslip.sim.common._metric_block`) — or not computed at all where the block's bound shows
+    they cannot change the metrics (:mod:`~stickslip.sim.modal.metric_bounds`)."""
     N = wk.xi.shape[0]
     mode = si[I_MODE]
     s = _table_of(mode)
-    nr = tb.nr[s]
     j = si[I_LEVEL]
     r = sf[F_R]
     q_out = _q_out(tb)
-    HJ = _finest(tb)
+    dt = q_out * _finest(tb)
+    o_first = si[I_TICK] // q_out + 1
     cnt = (1 << (tb.a - j)) - 1
     i0 = tb.int_start[j]
     slip = mode != STICK
     C = tb.Cint[s]
-    om, uu = wk.omb, wk.uub
-    _channel_sum(C, 1, nr, N, tb.im_idx[s], wk.xi, r, tb.u_r * r, i0, cnt, uu)
+    _torque_points(tb, run, wk, si, sf, C, i0, cnt)
+    if slip and _speed_inside(tb, run, wk, si, sf, i0, o_first, dt, cnt):
+        return
+    om = wk.omb
     if slip:
-        _channel_forcing(C, 1, N, wk.g, i0, cnt, uu)
-        _channel_sum(C, 0, nr, N, tb.im_idx[s], wk.xi, r, 0.0, i0, cnt, om)
+        si[I_N_PTS] += cnt
+        _channel_sum(C, 0, tb.nr[s], N, tb.im_idx[s], wk.xi, r, 0.0, i0, cnt, om)
         _channel_forcing(C, 0, N, wk.g, i0, cnt, om)
-    _metric_block(si[I_TICK] // q_out + 1, q_out * HJ, om, uu, cnt, slip, r, run.T_end, run.settle_end,
-                  run.has_ref, wk.acc)
+    _metric_block(o_first, dt, om, cnt, slip, r, run.T_end, run.settle_end, run.has_ref, wk.acc)
 
 
 @njit(cache=True, inline="always")
@@ -634,6 +686,7 @@ def _finish(run, out, wk, si, sf):
     info_i[INFO_REJECTED] = si[I_N_REJ]
     info_i[INFO_IRREGULAR] = si[I_N_IRR]
     info_i[INFO_MODE_END] = si[I_MODE]
+    info_i[INFO_POINTS] = si[I_N_PTS]
     info_i[INFO_RECORDS] = si[I_N_REC]
     info_f[INFO_T_FAIL] = sf[F_T_FAIL]
     info_f[INFO_ERROR_BOUND] = sf[F_ERR_SUM]
@@ -726,6 +779,7 @@ def _batch_one(i, tb, batch, metrics, info):
     info[i, 2] = out.info_i[INFO_REJECTED]
     info[i, 3] = out.info_f[INFO_T_FAIL]
     info[i, 4] = out.info_f[INFO_ERROR_BOUND]
+    info[i, 5] = out.info_i[INFO_POINTS]
 
 
 @njit(cache=True, parallel=True)

@@ -33,6 +33,7 @@ from stickslip.sim.modal.constants import (
     NU, TAB_SLIP,
     TAB_STICK, Tables,
 )
+from stickslip.sim.modal.metric_bounds import skip_tables
 from stickslip.sim.modal.tables import _build_tables
 
 _MODEL_CACHE_SIZE = 16
@@ -582,6 +583,7 @@ def _step_tables(A: dict, H0: float, J: int, a: int) -> None:
     _build_tables((A["lam"], A["beta_r"], A["beta_d"], chat_y, A["cby"], A["nr"]), H0, J, a, tuple(T.values()))
     A.update(T)
     A["Cint"] = _metric_table(_metric_channels(A["chat_w"], A["chat_u"], T["Eint"], T["Print"], T["Pdint"]))
+    A.update(skip_tables(A["lam"], A["nr"], A["beta_r"], A["beta_d"], A["Cint"], int_start, a))
 
 
 def _build_model(plant: Plant, cl: dict, dt_out: float, H0: float, J: int, a: int) -> FastModel:
@@ -590,7 +592,7 @@ def _build_model(plant: Plant, cl: dict, dt_out: float, H0: float, J: int, a: in
     A, mods = _modal_arrays(plant, cl)
     _step_tables(A, H0, J, a)
     A["big_fits"] = a > 0 and 2 * a * ((1 << a) - 1) * N * (N + 1 + NU) * 8 <= BIG_BYTES_MAX
-    A["tables"] = Tables(*(A[name] for name in Tables._fields[:23]), float(cl["u_r"]), int(plant.bit), float(H0),
+    A["tables"] = Tables(*(A[name] for name in Tables._fields[:-5]), float(cl["u_r"]), int(plant.bit), float(H0),
                          int(J), int(a))
     A["pack"] = tuple(A["tables"])  # what the kernels are called with (see kernel._run_single)
     info = {

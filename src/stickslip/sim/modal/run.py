@@ -350,8 +350,10 @@ def batch_metrics(
     tol : float
         Defect tolerance [rad/s²] (as :func:`simulate_fast`).
     return_info : bool
-        Also return an (R, 5) array: events, steps, rejected steps, failure
-        time, error bound [rad/s].
+        Also return an (R, 6) array (columns ``BATCH_INFO``): events, steps,
+        rejected steps, failure time, error bound [rad/s], and the interior
+        points of the two metric channels computed (the others were proven
+        unable to change a metric: :mod:`~stickslip.sim.modal.metric_bounds`).
     parallel : bool
         Spread the runs over all numba threads (``prange``; its first
         compilation takes ~15 s, cached on disk) or use one thread (for a
