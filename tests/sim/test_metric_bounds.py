@@ -7,7 +7,7 @@ Two independent checks:
   step's forcing ``B`` shrinks to its rounding margin (so blocks can be skipped at all — a wrong
   equilibrium, sign or conjugation leaves an O(1) bound there);
 * the batch metrics with the bounds equal those with every point computed (the tables' ``eq_ok``
-  switched off) on the paper's closed loop with WOB steps, a 35-element field string written in field
+  switched off) on the paper's closed loop with WOB steps and its open loop with stick-slip, a 35-element field string written in field
   units (ft, in, klbf, rpm) with the library's LQR + Kalman design and the same string in open loop with
   stick-slip, and a 30-element laboratory rig (inertias 1e-2 / 5e-3 kg·m²): maxima, minima, counts and
   the settling time exactly (the bound only decides which points are computed), the SSI's mean to
@@ -129,6 +129,8 @@ def cases(tmp_path_factory):
     w = rng.uniform(60e3, 160e3, 12)
     return {
         "paper": (paper, [Schedule.steps([0.0, 50.0], [x, 1.13 * x]) for x in w], list(rng.uniform(4.0, 14.0, 12))),
+        "paper-open": (stickslip.load_scenario(ROOT / "scenarios" / "paper-open-loop.toml"),
+                       list(rng.uniform(60e3, 160e3, 12)), None),
         "field-35": (field, list(rng.uniform(60e3, 140e3, 6)), list(rng.uniform(6.0, 16.0, 6))),
         "field-35-open": (field_open, list(rng.uniform(80e3, 110e3, 6)), None),
         "lab-30": (lab, list(rng.uniform(20.0, 60.0, 6)), list(rng.uniform(8.0, 25.0, 6))),
@@ -137,7 +139,7 @@ def cases(tmp_path_factory):
 
 def _without_bounds(model):
     """The same model with every interior point computed (no mode table bounds its blocks)."""
-    tb = Tables(*model.arrays["pack"])._replace(eq_ok=np.zeros(2, np.int64))
+    tb = Tables(*model.arrays["pack"])._replace(eq_ok=np.zeros((2, 2), np.int64))
     return dataclasses.replace(model, arrays={**model.arrays, "pack": tuple(tb)})
 
 
@@ -163,11 +165,11 @@ def _model(sc):
     return prepare_fast(sc.plant(), sc.top_drive(), sc.dt_out)
 
 
-@pytest.mark.parametrize("name", ["paper", "field-35", "field-35-open", "lab-30"])
+@pytest.mark.parametrize("name", ["paper", "paper-open", "field-35", "field-35-open", "lab-30"])
 def test_bounded_batch_metrics_equal_every_point_computed(cases, name):
     sc, wobs, refs = cases[name]
     model = _model(sc)
-    assert model.arrays["eq_ok"][TAB_SLIP] == 1  # the slip loops have an equilibrium: blocks can be skipped
+    assert model.arrays["eq_ok"][TAB_SLIP].all()  # the slip loops have an equilibrium: blocks can be skipped
     got, info = _metrics(model, sc, wobs, refs)
     want, info_all = _metrics(_without_bounds(model), sc, wobs, refs)
     assert np.all(want[:, -1] == 0)
@@ -233,4 +235,13 @@ def test_loops_without_an_equilibrium_compute_every_point(cases):
     model = _model(cases["paper"][0])
     lam = model.arrays["lam"][TAB_STICK, : model.arrays["nr"][TAB_STICK]]
     assert np.abs(lam).min() < 1e-10 * np.abs(lam).max()
-    assert model.arrays["eq_ok"][TAB_STICK] == 0
+    assert not model.arrays["eq_ok"][TAB_STICK].any()
+
+
+def test_an_open_loops_stick_torque_is_its_input_and_never_computed(cases):
+    """Open loop: the top torque is the input itself, constant at every point of a stick step."""
+    sc, wobs, _ = cases["paper-open"]
+    model = _model(sc)
+    assert model.arrays["eq_ok"][TAB_STICK].tolist() == [0, 1]
+    C = model.arrays["Cint"][TAB_STICK][:, 1]
+    assert np.all(C == 0.0)

@@ -431,7 +431,7 @@ def _torque_points(tb, run, wk, si, sf, C, i0, cnt):
     r = sf[F_R]
     slip = si[I_MODE] != STICK
     base = tb.u_r * r
-    if tb.eq_ok[s] != 0:
+    if tb.eq_ok[s, 1] != 0:
         v, b = block_bound(tb, s, 1, si[I_LEVEL], i0, wk.xi, r, wk.g, slip)
         if abs(v + base) + b <= wk.acc[8]:
             return
@@ -449,7 +449,7 @@ def _speed_inside(tb, run, wk, si, sf, i0, o_first, dt, cnt):
     interior points proves that none of them raises its peak or the second half's maximum or lowers the
     minimum, and that they lie all inside or all outside the settling band."""
     s = TAB_SLIP
-    if tb.eq_ok[s] == 0:
+    if tb.eq_ok[s, 0] == 0:
         return False
     acc = wk.acc
     r = sf[F_R]

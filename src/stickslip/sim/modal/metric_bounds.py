@@ -27,8 +27,9 @@ points are computed), the mean to rounding.  The kernel counts the points it com
 (``batch_metrics(..., return_info=True)``, column ``n_points_computed``); on the paper's closed loop about
 a third of them, on a 35-element field string a tenth (``tests/sim/test_metric_bounds.py``).
 
-A mode table with an eigenvalue at (numerically) zero has no such equilibrium (the stick loop's angle
-drift, an open loop's rigid-body mode): its points are always evaluated.
+A mode table with an eigenvalue at (numerically) zero has no such equilibrium (the closed stick loop's
+integrator, an open loop's rigid-body mode): its points are always evaluated, unless the channel reads
+neither the state nor the forcing (an open loop's top torque is its input at every point).
 """
 
 from __future__ import annotations
@@ -68,16 +69,16 @@ def skip_tables(lam: np.ndarray, nr: np.ndarray, beta_r: np.ndarray, beta_d: np.
     dict
         ``xeq`` (2, 2, N) complex: ``ξ*`` per unit r ([s, 0]) and per unit ḡ ([s, 1]);
         ``Cabs`` (2, L, 2, max(a, 1)): ``A_l`` per channel and level; ``eq_marg`` (2, 2, 2): margin per
-        unit ``|r|`` and ``|ḡ|`` per table and channel; ``eq_ok`` (2,) int: the table bounds its blocks;
+        unit ``|r|`` and ``|ḡ|`` per table and channel; ``eq_ok`` (2, 2) int: the channel's blocks of the table
+        are bounded (the table has an equilibrium, or the channel is a constant);
         ``Csuf`` (2, L, n_int): suffix sums of the bit-speed channel within each level's block.
     """
     n_s, L, n_c, n_int = C.shape
     N = lam.shape[1]
     xeq = np.zeros((n_s, 2, N), complex)
     Cabs = np.zeros((n_s, L, n_c, max(a, 1)))
-
     eq_marg = np.zeros((n_s, n_c, 2))
-    eq_ok = np.zeros(n_s, np.int64)
+    eq_ok = np.zeros((n_s, n_c), np.int64)
     Csuf = np.zeros((n_s, L, n_int))
     for s in range(n_s):
         k = int(nr[s])
@@ -86,9 +87,11 @@ def skip_tables(lam: np.ndarray, nr: np.ndarray, beta_r: np.ndarray, beta_d: np.
             cnt = (1 << (a - j)) - 1
             blk = C[s, :, :, int_start[j]: int_start[j] + cnt]
             Cabs[s, :, :, j] = np.abs(blk).max(axis=2)
-
             Csuf[s, :, int_start[j]: int_start[j] + cnt] = np.cumsum(blk[:, 0, ::-1], axis=1)[:, ::-1]
         if k == 0 or a == 0 or np.abs(lk).min() < ZERO_MODE * np.abs(lk).max():
+            # no equilibrium; a channel that reads neither state nor forcing (an open loop's top torque)
+            # is its constant b_c at every point: bound 0
+            eq_ok[s] = (a > 0) & (Cabs[s].max(axis=(0, 2)) == 0.0)
             continue
         xeq[s, 0, :k] = -beta_r[s, :k] / lk
         xeq[s, 1, :k] = -beta_d[s, :k] / lk if s == TAB_SLIP else 0.0
