@@ -7,11 +7,12 @@ Two independent checks:
   step's forcing ``B`` shrinks to its rounding margin (so blocks can be skipped at all — a wrong
   equilibrium, sign or conjugation leaves an O(1) bound there);
 * the batch metrics with the bounds equal those with every point computed (the tables' ``eq_ok``
-  switched off) on the paper's closed loop with WOB steps and its open loop with stick-slip, a 35-element field string written in field
-  units (ft, in, klbf, rpm) with the library's LQR + Kalman design and the same string in open loop with
-  stick-slip, and a 30-element laboratory rig (inertias 1e-2 / 5e-3 kg·m²): maxima, minima, counts and
-  the settling time exactly (the bound only decides which points are computed), the SSI's mean to
-  rounding (its second-half sum then comes from suffix sums: 1e-12 relative).
+  switched off) on the paper's closed loop with WOB steps and its open loop with stick-slip, a
+  35-element field string written in field units (ft, in, klbf, rpm) with the library's LQR + Kalman
+  design and the same string in open loop with stick-slip, and a 30-element laboratory rig (inertias
+  1e-2 / 5e-3 kg·m²): maxima, minima, counts and the settling time exactly (the bound only decides
+  which points are computed), the SSI's mean to rounding (its second-half sum then comes from suffix
+  sums: 1e-12 relative).
 """
 
 from __future__ import annotations
@@ -175,7 +176,8 @@ def test_bounded_batch_metrics_equal_every_point_computed(cases, name):
     assert np.all(want[:, -1] == 0)
     computed = BATCH_INFO.index("n_points_computed")
     assert np.all(info[:, computed] <= info_all[:, computed])
-    assert info[:, computed].sum() < 0.7 * info_all[:, computed].sum()  # most points are skipped (not during stick-slip)
+    # most points are skipped (fewer while the bit sticks and slips)
+    assert info[:, computed].sum() < 0.7 * info_all[:, computed].sum()
     ssi = METRIC_NAMES.index("ssi")
     exact = [c for c in range(len(METRIC_NAMES)) if c != ssi]
     np.testing.assert_array_equal(got[:, exact], want[:, exact])

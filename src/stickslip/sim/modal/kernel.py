@@ -25,16 +25,17 @@ import numpy as np
 from numba import njit, prange
 
 from stickslip.sim.common import (
-    PK_T, PK_W, _finish_metrics, _first_at_or_after, _fold_torque, _metric_block, _metric_inside, _metric_point, _peak_max, _peak_sample, _peak_start, grown_buffers,
+    PK_T, PK_W, _finish_metrics, _first_at_or_after, _fold_torque, _metric_block, _metric_inside, _metric_point,
+    _peak_max, _peak_sample, _peak_start, grown_buffers,
 )
 from stickslip.sim.modal.algebra import _floor_log2, _from_phys, _rowval, _trailing_zeros, _write_eta
 from stickslip.sim.modal.constants import (
     ACC_HI, ACC_LO, ACC_PEAK, FAR, F_ERR, F_ERR_SUM, F_IRR_CAP, F_R, F_STICK_ACC, F_STICK_T, F_T, F_T_FAIL,
     F_T_H, F_T_PEND, F_T_PREV, F_TAU, F_TAU_PREV, F_W, I_HAVE_PREV, I_IB, I_IS_END, I_JDES, I_KIND, I_LEVEL,
-    I_MODE, I_N_EV, I_N_IRR, I_N_PK, I_N_PTS, I_N_REC, I_N_REJ, I_N_STEPS, I_N_STICK, I_ON_GRID, I_PENDING, I_STATUS,
-    I_TICK, I_TICK_H, I_TICK_PEND, I_TO_TICK, I_ZERO, INFO_ERROR_BOUND, INFO_EVENTS, INFO_IRREGULAR,
-    INFO_MODE0, INFO_MODE_END, INFO_PEAKS, INFO_POINTS, INFO_RECORDS, INFO_REJECTED, INFO_STATUS, INFO_STEPS, INFO_T_FAIL,
-    MAX_EVENTS_PER_STEP, N_ACC, N_EVAL, N_INFO_F, N_INFO_I, N_SF, N_SI, NU, REC_LEVEL, REC_MODE, REC_OUT,
+    I_MODE, I_N_EV, I_N_IRR, I_N_PK, I_N_PTS, I_N_REC, I_N_REJ, I_N_STEPS, I_N_STICK, I_ON_GRID, I_PENDING,
+    I_STATUS, I_TICK, I_TICK_H, I_TICK_PEND, I_TO_TICK, I_ZERO, INFO_ERROR_BOUND, INFO_EVENTS, INFO_IRREGULAR,
+    INFO_MODE0, INFO_MODE_END, INFO_PEAKS, INFO_POINTS, INFO_RECORDS, INFO_REJECTED, INFO_STATUS, INFO_STEPS,
+    INFO_T_FAIL, MAX_EVENTS_PER_STEP, N_ACC, N_EVAL, N_INFO_F, N_INFO_I, N_SF, N_SI, NU, REC_LEVEL, REC_MODE, REC_OUT,
     SLIP_BACK, SLIP_FWD, ST_ACCURACY, ST_CHATTER, ST_LOOP, ST_OK, ST_PEAKS_FULL, STEP_FREE, STEP_REGULAR,
     STEP_TO_TARGET, STEP_TO_TICK, STICK, TAB_SLIP, TAB_STICK, TN, Batch, Record, Run, StepTable, Tables, Work,
 )
@@ -423,7 +424,7 @@ def _channel_forcing(C, c, N, g, i0, cnt, out):
 
 
 @njit(cache=True, inline="always")
-def _torque_points(tb, run, wk, si, sf, C, i0, cnt):
+def _torque_points(tb, wk, si, sf, C, i0, cnt):
     """The top torque at the step's interior points into the peak |torque|, unless the block's bound
     (:func:`~stickslip.sim.modal.metric_bounds.block_bound`) proves none of them exceeds it."""
     N = wk.xi.shape[0]
@@ -491,7 +492,7 @@ def _interior_metrics(tb, run, wk, si, sf):
     i0 = tb.int_start[j]
     slip = mode != STICK
     C = tb.Cint[s]
-    _torque_points(tb, run, wk, si, sf, C, i0, cnt)
+    _torque_points(tb, wk, si, sf, C, i0, cnt)
     if slip and _speed_inside(tb, run, wk, si, sf, i0, o_first, dt, cnt):
         return
     om = wk.omb

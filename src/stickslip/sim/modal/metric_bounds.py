@@ -11,8 +11,8 @@ those points can change a maximum or a minimum, so they need not be computed: wr
 ``g_q = ḡ + γ_q`` around the equilibrium ``ξ*_k = −(β_{r,k} r + β_{d,k} ḡ)/λ_k`` of the step's forcing held
 at ``(r, ḡ)``.  The equilibrium's output is the same at every point, ``v* = b_c + C_{·,c,i_0}·x*``, so
 
-.. math::  |v_i − v^*| \le B = \sum_k \bigl(A_{k}|\operatorname{Re}\delta_k| + A_{N+k}|\operatorname{Im}\delta_k|\bigr)
-           + \sum_q A_{2N+1+q}|\gamma_q| + m,
+.. math::  |v_i − v^*| \le B = \sum_k \bigl(A_k |\mathrm{Re}\,\delta_k| + A_{N+k} |\mathrm{Im}\,\delta_k|\bigr)
+           + \sum_q A_{2N+1+q} |\gamma_q| + m,
 
 with ``A_l = max_i |C_{l,c,i}|`` over the level's points (valid for any eigenvalue, stable or not) and a
 margin ``m`` for the rounding of the tables (the largest deviation of ``C_i·x*`` from ``C_{i_0}·x*``
