@@ -12,6 +12,7 @@ RUNS = [
     ["bench_size.py"],
     ["bench_batch.py", "--n", "10000", "--engine", "fast", "--dask"],
     ["bench_batch_overrides.py"],
+    ["bench_metric_bounds.py"],
     ["bench_batch_baseline.py"],
     ["bench_batch_baseline.py", "--api", "--baseline", "8b29831", "--n", "10000"],
     ["compare_kernels.py"],

@@ -17,7 +17,6 @@ Two independent checks:
 
 from __future__ import annotations
 
-import dataclasses
 import tomllib
 from pathlib import Path
 
@@ -30,7 +29,7 @@ from stickslip.schedule import Schedule
 from stickslip.sim.fast import METRIC_NAMES, prepare_fast
 from stickslip.sim.modal.run import batch_metrics, law_parameters
 from stickslip.sim.modal.constants import BATCH_INFO, NU, TAB_SLIP, TAB_STICK, Tables
-from stickslip.sim.modal.metric_bounds import block_bound
+from stickslip.sim.modal.metric_bounds import block_bound, without_bounds
 
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.filterwarnings("ignore::stickslip.ranges.PlausibilityWarning")  # the lab rig's sizes
@@ -140,10 +139,6 @@ def cases(tmp_path_factory):
     }
 
 
-def _without_bounds(model):
-    """The same model with every interior point computed (no mode table bounds its blocks)."""
-    tb = Tables(*model.arrays["pack"])._replace(eq_ok=np.zeros((2, 2), np.int64))
-    return dataclasses.replace(model, arrays={**model.arrays, "pack": tuple(tb)})
 
 
 def _metrics(model, sc, wobs, refs):
@@ -174,7 +169,7 @@ def test_bounded_batch_metrics_equal_every_point_computed(cases, name):
     model = _model(sc)
     assert model.arrays["eq_ok"][TAB_SLIP].all()  # the slip loops have an equilibrium: blocks can be skipped
     got, info = _metrics(model, sc, wobs, refs)
-    want, info_all = _metrics(_without_bounds(model), sc, wobs, refs)
+    want, info_all = _metrics(without_bounds(model), sc, wobs, refs)
     assert np.all(want[:, -1] == 0)
     computed = BATCH_INFO.index("n_points_computed")
     assert np.all(info[:, computed] <= info_all[:, computed])
@@ -285,7 +280,7 @@ def test_random_strings_bounded_metrics_equal_every_point_computed():
                 if rng.random() < 0.5 else float(w) for w in rng.uniform(50e3, 170e3, 6)]
         refs = None if model.kind != "linear" else list(rng.uniform(3.0, 16.0, 6))
         got, info = _metrics(model, sc, wobs, refs)
-        want, info_all = _metrics(_without_bounds(model), sc, wobs, refs)
+        want, info_all = _metrics(without_bounds(model), sc, wobs, refs)
         computed += info[:, -1].sum(), info_all[:, -1].sum()
         np.testing.assert_array_equal(got[:, exact], want[:, exact])
         np.testing.assert_allclose(got[:, METRIC_NAMES.index("ssi")], want[:, METRIC_NAMES.index("ssi")],

@@ -165,3 +165,14 @@ def suffix_sum(tb, s, i, xi, r, g, slip):
         for q in range(NU):
             acc += S[2 * N + 1 + q, i] * g[q]
     return acc
+
+
+def without_bounds(model):
+    """The same prepared model with every interior metric point computed (no channel bounds its blocks):
+    the reference of the bounds' tests and of ``benchmarks/bench_metric_bounds.py``."""
+    import dataclasses
+
+    from stickslip.sim.modal.constants import Tables
+
+    tb = Tables(*model.arrays["pack"])._replace(eq_ok=np.zeros_like(model.arrays["eq_ok"]))
+    return dataclasses.replace(model, arrays={**model.arrays, "pack": tuple(tb)})
