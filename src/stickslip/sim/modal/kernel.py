@@ -423,7 +423,7 @@ def _channel_forcing(C, c, N, g, i0, cnt, out):
             out[i] += cg[i] * gq
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _torque_points(tb, wk, si, sf, C, i0, cnt):
     """The top torque at the step's interior points into the peak |torque|, unless the block's bound
     (:func:`~stickslip.sim.modal.metric_bounds.block_bound`) proves none of them exceeds it."""
@@ -444,7 +444,7 @@ def _torque_points(tb, wk, si, sf, C, i0, cnt):
     _fold_torque(uu, cnt, wk.acc)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _speed_inside(tb, run, wk, si, sf, i0, o_first, dt, cnt):
     """True (and the block folded into the metrics) when the bound of the bit speed at the slip step's
     interior points proves that none of them raises its peak or the second half's maximum or lowers the

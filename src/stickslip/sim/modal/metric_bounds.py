@@ -113,7 +113,7 @@ def skip_tables(lam: np.ndarray, nr: np.ndarray, beta_r: np.ndarray, beta_d: np.
     return dict(xeq=xeq, Cabs=Cabs, eq_marg=eq_marg, eq_ok=eq_ok, Csuf=Csuf)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def block_bound(tb, s, c, j, i0, xi, r, g, slip):
     """``(v*, B)``: every interior point of channel ``c`` of this level-``j`` step lies in ``v* ± B``
     (before the channel's constant ``b_c``); ``i0`` its first interior point, ``xi`` the step's start state,
@@ -149,7 +149,7 @@ def block_bound(tb, s, c, j, i0, xi, r, g, slip):
     return v, bnd
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def suffix_sum(tb, s, i, xi, r, g, slip):
     """``Σ_{i' ≥ i} v_{i'}`` of the bit-speed channel over the rest of the level's block from point ``i``."""
     N = xi.shape[0]
