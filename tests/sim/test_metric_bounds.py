@@ -27,7 +27,7 @@ import stickslip
 from stickslip.scenario import scenario_from_dict
 from stickslip.schedule import Schedule
 from stickslip.sim.fast import METRIC_NAMES, prepare_fast
-from stickslip.sim.modal.run import batch_metrics, law_parameters
+from stickslip.sim.modal.run import batch_runs
 from stickslip.sim.modal.constants import BATCH_INFO, NU, TAB_SLIP, TAB_STICK, Tables
 from stickslip.sim.modal.metric_bounds import block_bound, without_bounds
 
@@ -142,21 +142,8 @@ def cases(tmp_path_factory):
 
 
 def _metrics(model, sc, wobs, refs):
-    """Batch metrics and per-run info of one model (the runs' schedules as ``batch_runs`` builds them)."""
-    R = len(wobs)
-    wobs = [w if isinstance(w, Schedule) else Schedule.constant(w) for w in wobs]
-    refs = [model.schedule] * R if refs is None else [Schedule.constant(r) for r in refs]
-    bps = [sorted({*w.breakpoints(0.0, sc.duration), *r.breakpoints(0.0, sc.duration)}) for w, r in zip(wobs, refs)]
-    B = max(len(b) for b in bps)
-    bp, rv, wv = np.full((R, B), np.inf), np.zeros((R, B + 1)), np.zeros((R, B + 1))
-    for i, b in enumerate(bps):
-        bp[i, : len(b)] = b
-        starts = [0.0, *b]
-        rv[i, : len(starts)] = [refs[i](t) for t in starts]
-        wv[i, : len(starts)] = [wobs[i](t) for t in starts]
-    lid, par = law_parameters(sc.law)
-    return batch_metrics(model, np.full(R, lid), np.tile(par, (R, 1)), bp, rv, wv, sc.duration, return_info=True,
-                         parallel=False)
+    """Batch metrics and per-run info of one model on one thread."""
+    return batch_runs(model, sc.law, wobs, refs, sc.duration, parallel=False, return_info=True)
 
 
 def _model(sc):

@@ -449,12 +449,13 @@ def batch_runs(
     z0: np.ndarray | None = None,
     tol: float = DEFAULT_TOL,
     parallel: bool = True,
-) -> np.ndarray:
+    return_info: bool = False,
+):
     """:func:`batch_metrics` from Python objects.
 
     ``laws``, ``wobs`` (Schedule or number [N]) and ``references`` (Schedule or
     number; default the model's own schedule) are single values or sequences
-    of one per run (R = the longest).
+    of one per run (R = the longest); ``return_info`` as :func:`batch_metrics`.
     """
     def as_list(v):
         return list(v) if isinstance(v, (list, tuple)) else [v]
@@ -489,4 +490,5 @@ def batch_runs(
         rv[i, : len(rr)] = rr
         wv[i, : len(ww)] = ww
     durs = np.array([rw[3] for rw in rows])
-    return batch_metrics(model, np.array(ids), np.array(pars), bp, rv, wv, durs, z0=z0, tol=tol, parallel=parallel)
+    return batch_metrics(model, np.array(ids), np.array(pars), bp, rv, wv, durs, z0=z0, tol=tol,
+                         return_info=return_info, parallel=parallel)
