@@ -34,10 +34,12 @@ neither the state nor the forcing (an open loop's top torque is its input at eve
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from numba import njit
 
-from stickslip.sim.modal.constants import NU, TAB_SLIP
+from stickslip.sim.modal.constants import NU, TAB_SLIP, Tables
 
 #: Factor on the measured table rounding of the equilibrium's output (the margin ``m``).
 MARGIN_SAFETY = 16.0
@@ -80,14 +82,14 @@ def skip_tables(lam: np.ndarray, nr: np.ndarray, beta_r: np.ndarray, beta_d: np.
     eq_marg = np.zeros((n_s, n_c, 2))
     eq_ok = np.zeros((n_s, n_c), np.int64)
     Csuf = np.zeros((n_s, L, n_int))
+    levels = [slice(int(int_start[j]), int(int_start[j]) + (1 << (a - j)) - 1) for j in range(a)]
     for s in range(n_s):
         k = int(nr[s])
         lk = lam[s, :k]
-        for j in range(a):
-            cnt = (1 << (a - j)) - 1
-            blk = C[s, :, :, int_start[j]: int_start[j] + cnt]
+        for j, pts in enumerate(levels):
+            blk = C[s, :, :, pts]
             Cabs[s, :, :, j] = np.abs(blk).max(axis=2)
-            Csuf[s, :, int_start[j]: int_start[j] + cnt] = np.cumsum(blk[:, 0, ::-1], axis=1)[:, ::-1]
+            Csuf[s, :, pts] = np.cumsum(blk[:, 0, ::-1], axis=1)[:, ::-1]
         if k == 0 or a == 0 or np.abs(lk).min() < ZERO_MODE * np.abs(lk).max():
             # no equilibrium; a channel that reads neither state nor forcing (an open loop's top torque)
             # is its constant b_c at every point: bound 0
@@ -104,9 +106,8 @@ def skip_tables(lam: np.ndarray, nr: np.ndarray, beta_r: np.ndarray, beta_d: np.
             elif s == TAB_SLIP:
                 x[2 * N + 1:] = 1.0
             v = np.einsum("lci,l->ci", C[s], x)
-            for j in range(a):
-                cnt = (1 << (a - j)) - 1
-                blk = v[:, int_start[j]: int_start[j] + cnt]
+            for pts in levels:
+                blk = v[:, pts]
                 eq_marg[s, :, u] = np.maximum(eq_marg[s, :, u], np.abs(blk - blk[:, :1]).max(axis=1))
         eq_marg[s] *= MARGIN_SAFETY
         eq_ok[s] = 1
@@ -170,9 +171,5 @@ def suffix_sum(tb, s, i, xi, r, g, slip):
 def without_bounds(model):
     """The same prepared model with every interior metric point computed (no channel bounds its blocks):
     the reference of the bounds' tests and of ``benchmarks/bench_metric_bounds.py``."""
-    import dataclasses
-
-    from stickslip.sim.modal.constants import Tables
-
     tb = Tables(*model.arrays["pack"])._replace(eq_ok=np.zeros_like(model.arrays["eq_ok"]))
     return dataclasses.replace(model, arrays={**model.arrays, "pack": tuple(tb)})
